@@ -1,0 +1,297 @@
+"""Pure geometry over numpy arrays: tangents between circles, exact distances of points, segments and arcs.
+
+Arcs are (centre (.., 2), radius (..), start angle (..), signed sweep (..)) with positive sweep counter-clockwise.
+Every function broadcasts over leading dimensions and keeps no state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def norm(a: np.ndarray) -> np.ndarray:
+    return np.hypot(a[..., 0], a[..., 1])
+
+
+def unit(angle: np.ndarray) -> np.ndarray:
+    angle = np.asarray(angle, dtype=float)
+    return np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+
+
+def sweep(angle_from: np.ndarray, angle_to: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """Angle (radians, in [0, 2 pi)) turned going from ``angle_from`` to ``angle_to`` in ``direction`` (+1 ccw)."""
+    return np.mod((np.asarray(angle_to) - np.asarray(angle_from)) * direction, TWO_PI)
+
+
+def bitangents(c1, r1, d1, c2, r2, d2):
+    """The line leaving circle 1 (rotating ``d1``) and arriving on circle 2 (rotating ``d2``) tangentially.
+
+    ``d`` is +1 for counter-clockwise, -1 for clockwise; a radius of 0 is a point. Returns
+    (tangent point on 1 (.., 2), tangent point on 2 (.., 2), unit direction (.., 2), ok (..)) where ``ok`` is
+    False where no such line exists (one circle inside the other).
+    """
+    c1, c2 = np.asarray(c1, float), np.asarray(c2, float)
+    delta = c2 - c1
+    dist = norm(delta)
+    k = np.asarray(d2, float) * r2 - np.asarray(d1, float) * r1
+    safe = np.where(dist > 0, dist, 1.0)
+    a = k / safe
+    ok = (np.abs(a) <= 1.0 + 1e-12) & (dist > 0)
+    a = np.clip(a, -1.0, 1.0)
+    b = np.sqrt(1.0 - a * a)
+    e = delta / safe[..., None]
+    e_perp = np.stack([-e[..., 1], e[..., 0]], axis=-1)
+    n = a[..., None] * e + b[..., None] * e_perp  # left normal of the direction of travel
+    u = np.stack([n[..., 1], -n[..., 0]], axis=-1)
+    t1 = c1 - (np.asarray(d1, float) * r1)[..., None] * n
+    t2 = c2 - (np.asarray(d2, float) * r2)[..., None] * n
+    ok = ok & (b * dist > 1e-12)
+    return t1, t2, u, ok
+
+
+def point_segment_distance(p, a, b):
+    p, a, b = np.asarray(p, float), np.asarray(a, float), np.asarray(b, float)
+    ab = b - a
+    denom = np.sum(ab * ab, axis=-1)
+    t = np.sum((p - a) * ab, axis=-1) / np.where(denom > 0, denom, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    return norm(p - (a + t[..., None] * ab))
+
+
+def segment_segment_distance(p0, p1, q0, q1):
+    """Exact distance between segments p0-p1 and q0-q1 (0 where they cross)."""
+    d = np.minimum(
+        np.minimum(point_segment_distance(p0, q0, q1), point_segment_distance(p1, q0, q1)),
+        np.minimum(point_segment_distance(q0, p0, p1), point_segment_distance(q1, p0, p1)),
+    )
+    o1 = cross(p1 - p0, q0 - p0)
+    o2 = cross(p1 - p0, q1 - p0)
+    o3 = cross(q1 - q0, p0 - q0)
+    o4 = cross(q1 - q0, p1 - q0)
+    crossing = (o1 * o2 < 0) & (o3 * o4 < 0)
+    return np.where(crossing, 0.0, d)
+
+
+def _on_arc(angle, start, sweep_signed, tol=1e-12):
+    """Whether ``angle`` lies on the arc from ``start`` turning ``sweep_signed`` (radians)."""
+    direction = np.where(sweep_signed >= 0, 1.0, -1.0)
+    return np.mod((angle - start) * direction, TWO_PI) <= np.abs(sweep_signed) + tol
+
+
+def arc_point(center, radius, angle):
+    return np.asarray(center, float) + np.asarray(radius, float)[..., None] * unit(angle)
+
+
+def point_arc_distance(p, center, radius, start, sweep_signed):
+    p, center = np.asarray(p, float), np.asarray(center, float)
+    radius = np.asarray(radius, float)
+    rel = p - center
+    angle = np.arctan2(rel[..., 1], rel[..., 0])
+    radial = np.abs(norm(rel) - radius)
+    e0 = arc_point(center, radius, start)
+    e1 = arc_point(center, radius, start + sweep_signed)
+    ends = np.minimum(norm(p - e0), norm(p - e1))
+    return np.where(_on_arc(angle, start, sweep_signed), np.minimum(radial, ends), ends)
+
+
+def arc_segment_distance(center, radius, start, sweep_signed, q0, q1):
+    """Exact distance between an arc and the segment q0-q1 (0 where they meet)."""
+    center, q0, q1 = np.asarray(center, float), np.asarray(q0, float), np.asarray(q1, float)
+    radius = np.asarray(radius, float)
+    start = np.asarray(start, float)
+    sweep_signed = np.asarray(sweep_signed, float)
+    e0 = arc_point(center, radius, start)
+    e1 = arc_point(center, radius, start + sweep_signed)
+    best = np.minimum(point_segment_distance(e0, q0, q1), point_segment_distance(e1, q0, q1))
+    best = np.minimum(best, point_arc_distance(q0, center, radius, start, sweep_signed))
+    best = np.minimum(best, point_arc_distance(q1, center, radius, start, sweep_signed))
+    # Interior critical point: the foot of the centre on the segment, seen along the radius.
+    qd = q1 - q0
+    length_sq = np.sum(qd * qd, axis=-1)
+    safe_len = np.where(length_sq > 0, length_sq, 1.0)
+    t_foot = np.sum((center - q0) * qd, axis=-1) / safe_len
+    foot = q0 + t_foot[..., None] * qd
+    rel = foot - center
+    h = norm(rel)
+    foot_angle = np.arctan2(rel[..., 1], rel[..., 0])
+    interior = (t_foot >= 0) & (t_foot <= 1) & (h > 0) & _on_arc(foot_angle, start, sweep_signed)
+    best = np.where(interior, np.minimum(best, np.abs(h - radius)), best)
+    # Crossings of the segment with the circle that lie on the arc.
+    half = np.sqrt(np.maximum(radius * radius - h * h, 0.0) / safe_len)
+    meets = (h <= radius) & (length_sq > 0)
+    for t in (t_foot - half, t_foot + half):
+        pt = q0 + t[..., None] * qd
+        rel_pt = pt - center
+        ang = np.arctan2(rel_pt[..., 1], rel_pt[..., 0])
+        hit = meets & (t >= 0) & (t <= 1) & _on_arc(ang, start, sweep_signed)
+        best = np.where(hit, 0.0, best)
+    return best
+
+
+def arc_bounds_ok(center, radius, start, sweep_signed, bounds, tol=1e-9):
+    """Whether each arc stays inside the rectangle ``bounds`` (xmin, ymin, xmax, ymax)."""
+    center = np.asarray(center, float)
+    radius = np.asarray(radius, float)
+    start = np.asarray(start, float)
+    sweep_signed = np.asarray(sweep_signed, float)
+    x0, y0, x1, y1 = bounds
+    ok = np.ones(np.broadcast(center[..., 0], radius, start, sweep_signed).shape, dtype=bool)
+    for angle in (start, start + sweep_signed):
+        p = arc_point(center, radius, angle)
+        ok &= (p[..., 0] >= x0 - tol) & (p[..., 0] <= x1 + tol) & (p[..., 1] >= y0 - tol) & (p[..., 1] <= y1 + tol)
+    # The extreme points of the circle (east, north, west, south) bound the arc where the arc covers them.
+    for angle, axis, limit, sign in ((0.0, 0, x1, 1), (np.pi / 2, 1, y1, 1), (np.pi, 0, x0, -1), (1.5 * np.pi, 1, y0, -1)):
+        covered = _on_arc(np.full_like(start, angle), start, sweep_signed)
+        extreme = center[..., axis] + sign * radius
+        ok &= ~covered | (sign * (extreme - limit) <= tol)
+    return ok
+
+
+# --- distances to a scene's obstacles --------------------------------------------------------------------
+
+
+def _reduce_edges(values: np.ndarray, scene) -> np.ndarray:
+    """Min over each polygon's edges: (.., E) -> (.., n_obstacles), circles' columns left at +inf."""
+    starts, _, owner = scene.edges
+    out = np.full(values.shape[:-1] + (len(scene.obstacles),), np.inf)
+    if len(owner):
+        firsts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        out[..., owner[firsts]] = np.minimum.reduceat(values, firsts, axis=-1)
+    return out
+
+
+def _inside_polygons(points: np.ndarray, scene) -> np.ndarray:
+    """(N, n_obstacles) bool: point strictly inside each convex polygon (False for circle columns)."""
+    starts, ends, owner = scene.edges
+    side = cross(ends[None] - starts[None], points[:, None, :] - starts[None])  # (N, E), >0 left of edge
+    firsts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else np.zeros(0, int)
+    inside = np.zeros((len(points), len(scene.obstacles)), dtype=bool)
+    if len(owner):
+        inside[:, owner[firsts]] = np.minimum.reduceat(side, firsts, axis=1) > 0
+    return inside
+
+
+def points_to_obstacles(scene, points: np.ndarray) -> np.ndarray:
+    """Exact distance (N, n_obstacles) from each point to each obstacle; 0 inside."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    starts, ends, _ = scene.edges
+    out = _reduce_edges(point_segment_distance(points[:, None], starts[None], ends[None]), scene)
+    out[_inside_polygons(points, scene)] = 0.0
+    centers, radii, idx = scene.disc_arrays
+    if len(idx):
+        out[:, idx] = np.maximum(norm(points[:, None] - centers[None]) - radii[None], 0.0)
+    return out
+
+
+def segments_to_obstacles(scene, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Exact distance (M, n_obstacles) from each segment a-b to each obstacle; 0 where they meet."""
+    a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+    starts, ends, _ = scene.edges
+    out = _reduce_edges(segment_segment_distance(a[:, None], b[:, None], starts[None], ends[None]), scene)
+    out[_inside_polygons(a, scene)] = 0.0
+    centers, radii, idx = scene.disc_arrays
+    if len(idx):
+        d = point_segment_distance(centers[None], a[:, None], b[:, None])
+        out[:, idx] = np.maximum(d - radii[None], 0.0)
+    return out
+
+
+def arcs_to_obstacles(scene, center, radius, start, sweep_signed) -> np.ndarray:
+    """Exact distance (M, n_obstacles) from each arc to each obstacle; 0 where they meet."""
+    center = np.asarray(center, float).reshape(-1, 2)
+    radius = np.broadcast_to(np.asarray(radius, float), (len(center),))
+    start = np.broadcast_to(np.asarray(start, float), (len(center),))
+    sweep_signed = np.broadcast_to(np.asarray(sweep_signed, float), (len(center),))
+    starts, ends, _ = scene.edges
+    d = arc_segment_distance(
+        center[:, None], radius[:, None], start[:, None], sweep_signed[:, None], starts[None], ends[None]
+    )
+    out = _reduce_edges(d, scene)
+    out[_inside_polygons(arc_point(center, radius, start), scene)] = 0.0
+    centers, radii, idx = scene.disc_arrays
+    if len(idx):
+        dc = point_arc_distance(centers[None], center[:, None], radius[:, None], start[:, None], sweep_signed[:, None])
+        out[:, idx] = np.maximum(dc - radii[None], 0.0)
+    return out
+
+
+# --- broad-phase clearance tests (what the planner runs in its inner loops) ------------------------------
+
+
+def _scene_arrays(scene):
+    """Cached per-scene arrays: obstacle boxes (n, 2) x 2, edges (E, 2) x 2 with owner (E,), discs."""
+    cache = scene.__dict__.get("_geometry_arrays")
+    if cache is None:
+        starts, ends, owner = scene.edges
+        lo = np.array([o.vertices.min(0) if hasattr(o, "vertices") else o.center - o.radius for o in scene.obstacles]).reshape(-1, 2)
+        hi = np.array([o.vertices.max(0) if hasattr(o, "vertices") else o.center + o.radius for o in scene.obstacles]).reshape(-1, 2)
+        is_disc = np.array([not hasattr(o, "vertices") for o in scene.obstacles], bool)
+        centers, radii, disc_idx = scene.disc_arrays
+        disc_of = np.full(len(scene.obstacles), -1)
+        disc_of[disc_idx] = np.arange(len(disc_idx))
+        firsts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else np.zeros(0, int)
+        cache = (lo, hi, is_disc, starts, ends, owner, centers, radii, disc_of, firsts)
+        scene.__dict__["_geometry_arrays"] = cache  # the scene is frozen; this is a derived cache
+    return cache
+
+
+def _inside_any_polygon(scene, points):
+    """(N,) whether each point lies strictly inside some polygon obstacle."""
+    _, _, _, starts, ends, owner, _, _, _, firsts = _scene_arrays(scene)
+    if not len(owner) or not len(points):
+        return np.zeros(len(points), bool)
+    side = cross(ends[None] - starts[None], points[:, None] - starts[None])
+    return np.any(np.minimum.reduceat(side, firsts, axis=1) > 0, axis=1)
+
+
+def _broadphase(scene, lo, hi, cutoff):
+    """Candidate pairs: (item, edge) for polygon edges and (item, disc) whose boxes come within ``cutoff``."""
+    olo, ohi, is_disc, _, _, owner, _, _, disc_of, _ = _scene_arrays(scene)
+    near = np.all(lo[:, None] <= ohi[None] + cutoff, axis=2) & np.all(hi[:, None] >= olo[None] - cutoff, axis=2)
+    item_e, edge = np.nonzero(near[:, owner]) if len(owner) else (np.zeros(0, int), np.zeros(0, int))
+    item_d, obst = np.nonzero(near & is_disc[None])
+    return item_e, edge, item_d, disc_of[obst]
+
+
+def min_clearance_segments(scene, a, b, cutoff):
+    """Distance from each segment a-b (M, 2) to the nearest obstacle, exact below ``cutoff`` (else >= cutoff)."""
+    a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+    out = np.full(len(a), np.inf)
+    if not len(a) or not scene.obstacles:
+        return out
+    _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
+    i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
+    if len(i):
+        np.minimum.at(out, i, segment_segment_distance(a[i], b[i], starts[e], ends[e]))
+    if len(j):
+        np.minimum.at(out, j, np.maximum(point_segment_distance(centers[k], a[j], b[j]) - radii[k], 0.0))
+    out[_inside_any_polygon(scene, a)] = 0.0
+    return out
+
+
+def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
+    """Distance from each arc to the nearest obstacle, exact below ``cutoff`` (else >= cutoff)."""
+    center = np.asarray(center, float).reshape(-1, 2)
+    n = len(center)
+    radius = np.broadcast_to(np.asarray(radius, float), (n,))
+    start = np.broadcast_to(np.asarray(start, float), (n,))
+    sweep_signed = np.broadcast_to(np.asarray(sweep_signed, float), (n,))
+    out = np.full(n, np.inf)
+    if not n or not scene.obstacles:
+        return out
+    _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
+    i, e, j, k = _broadphase(scene, center - radius[:, None], center + radius[:, None], cutoff)
+    if len(i):
+        d = arc_segment_distance(center[i], radius[i], start[i], sweep_signed[i], starts[e], ends[e])
+        np.minimum.at(out, i, d)
+    if len(j):
+        d = point_arc_distance(centers[k], center[j], radius[j], start[j], sweep_signed[j]) - radii[k]
+        np.minimum.at(out, j, np.maximum(d, 0.0))
+    out[_inside_any_polygon(scene, arc_point(center, radius, start))] = 0.0
+    return out

@@ -1,0 +1,68 @@
+"""The robot model: the rollover speed law and exact unicycle integration of a constant (speed, curvature).
+
+The planner times its paths with :func:`speed_limit` and the environment moves the robot with
+:func:`integrate`, so both share one motion model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sweeper_env.scene.model import DEFAULT_MAX_SPEED
+
+#: Constants of the CUMCM-2012 rollover law v(rho) = v0 / (1 + exp(ROLLOVER_OFFSET - ROLLOVER_GAIN rho^2)).
+ROLLOVER_OFFSET = 10.0
+ROLLOVER_GAIN = 0.1
+
+
+def speed_limit(radius: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED) -> np.ndarray | float:
+    """Fastest legal speed on an arc of ``radius`` (units); ``inf`` radius (a line) gives ``max_speed``."""
+    r = np.asarray(radius, dtype=float)
+    with np.errstate(over="ignore"):
+        v = max_speed / (1.0 + np.exp(ROLLOVER_OFFSET - ROLLOVER_GAIN * np.square(r)))
+    v = np.where(np.isinf(r), max_speed, v)
+    return float(v) if v.ndim == 0 else v
+
+
+def speed_limit_for_curvature(curvature: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED):
+    """:func:`speed_limit` as a function of curvature 1/rho (zero curvature is a line)."""
+    k = np.abs(np.asarray(curvature, dtype=float))
+    with np.errstate(divide="ignore"):
+        return speed_limit(np.where(k > 0, 1.0 / np.maximum(k, 1e-300), np.inf), max_speed)
+
+
+def integrate(
+    x: float, y: float, heading_rad: float, speed: float, curvature: float, duration: float
+) -> tuple[float, float, float]:
+    """Pose after driving ``duration`` seconds at constant ``speed`` and ``curvature`` (1/units, + is left).
+
+    Exact: a straight segment for zero curvature, otherwise an arc of radius 1/|curvature|.
+    """
+    s = speed * duration
+    turn = curvature * s
+    if abs(turn) < 1e-9:
+        # Series form avoids the 0/0 of sin(turn)/curvature on near-straight motion.
+        c = 1.0 - turn * turn / 6.0
+        d = turn / 2.0 - turn**3 / 24.0
+    else:
+        c = np.sin(turn) / turn
+        d = (1.0 - np.cos(turn)) / turn
+    cos_h, sin_h = np.cos(heading_rad), np.sin(heading_rad)
+    dx = s * (c * cos_h - d * sin_h)
+    dy = s * (c * sin_h + d * cos_h)
+    return x + dx, y + dy, heading_rad + turn
+
+
+def integrate_many(
+    x: float, y: float, heading_rad: float, speed: float, curvature: float, times: np.ndarray
+) -> np.ndarray:
+    """Poses (N, 3) at each of ``times`` (N,) seconds along one constant-(speed, curvature) motion."""
+    t = np.asarray(times, dtype=float)
+    s = speed * t
+    turn = curvature * s
+    small = np.abs(turn) < 1e-9
+    safe = np.where(small, 1.0, turn)
+    c = np.where(small, 1.0 - turn**2 / 6.0, np.sin(safe) / safe)
+    d = np.where(small, turn / 2.0 - turn**3 / 24.0, (1.0 - np.cos(safe)) / safe)
+    cos_h, sin_h = np.cos(heading_rad), np.sin(heading_rad)
+    return np.stack([x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h), heading_rad + turn], axis=1)
