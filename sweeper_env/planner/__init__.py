@@ -1,1 +1,6 @@
 """Exact analytic planner: shortest paths with clearance, smooth tours, fastest paths, distance-to-go."""
+
+from sweeper_env.planner.core import Plan, Planner, PlanningError, planner_for, task_points
+from sweeper_env.planner.path import Arc, Line, Path
+
+__all__ = ["Arc", "Line", "Path", "Plan", "Planner", "PlanningError", "planner_for", "task_points"]

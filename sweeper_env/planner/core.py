@@ -1,0 +1,117 @@
+"""The planner's front door: one object per scene answering shortest, tour, fastest and distance-to-go."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Sequence
+
+import numpy as np
+
+from sweeper_env.planner.fastest import fastest_from_shortest
+from sweeper_env.planner.field import DistanceField, GoalDistances
+from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
+from sweeper_env.planner.path import Path, concatenate
+from sweeper_env.planner.tour import smooth_tour
+from sweeper_env.scene import Scene, SceneError, default_scene
+
+
+class PlanningError(ValueError):
+    """No legal path exists between the given points."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned path with the figures a results table prints."""
+
+    task: str
+    kind: str  # "shortest" | "fastest" | "cornered"
+    path: Path
+    max_speed: float
+
+    @property
+    def length(self) -> float:
+        return self.path.length
+
+    @property
+    def time(self) -> float:
+        return self.path.duration(self.max_speed)
+
+    def to_dict(self) -> dict:
+        return {"task": self.task, "kind": self.kind, "length": self.length, "time": self.time,
+                "pieces": self.path.to_dicts()}
+
+
+class Planner:
+    """Exact planner for one scene. Building it costs tens of milliseconds; keep one per scene."""
+
+    def __init__(self, scene: Scene | None = None):
+        self.scene = scene or default_scene()
+        self.graph = TangentGraph(self.scene)
+
+    def _point(self, p, what: str) -> np.ndarray:
+        return self.scene.check_point(p, what=what)
+
+    def shortest(self, start, goal, heading_rad: float | None = None) -> Path:
+        """Shortest legal path from ``start`` to ``goal``; tangent to ``heading_rad`` at the start if given."""
+        s, g = self._point(start, "start"), self._point(goal, "goal")
+        if np.hypot(*(g - s)) < 1e-9:
+            raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
+        first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
+        length, path = self.graph.shortest(first, point_terminal(g))
+        if path is None:
+            raise PlanningError(f"no legal path from {tuple(s)} to {tuple(g)}")
+        return path
+
+    def tour(self, points: Sequence, heading_rad: float | None = None) -> Path:
+        """Shortest smooth path through ``points`` in order (tangent-continuous at every waypoint)."""
+        pts = [self._point(p, f"waypoint {i}") for i, p in enumerate(points)]
+        length, path, _ = smooth_tour(self.graph, pts, heading_rad)
+        if path is None:
+            raise PlanningError("no legal smooth tour through the waypoints")
+        return path
+
+    def cornered_tour(self, points: Sequence) -> Path:
+        """Shortest legs joined with corners at the waypoints: a lower bound for any smooth tour."""
+        return concatenate([self.shortest(a, b) for a, b in zip(points, points[1:])])
+
+    def fastest(self, start, goal, heading_rad: float | None = None, **options) -> Path:
+        """Minimum-time legal path (turn radius traded for speed under the rollover law)."""
+        shortest = self.shortest(start, goal, heading_rad)
+        return fastest_from_shortest(self.scene, shortest, heading_rad, **options)
+
+    def fastest_tour(self, points: Sequence, heading_rad: float | None = None, **options) -> Path:
+        """Minimum-time smooth tour through ``points`` in order."""
+        tour = self.tour(points, heading_rad)
+        inner = [np.asarray(p, float) for p in points[1:-1]]
+        # A tour has many turns; single arcs per turn keep the optimisation to about a minute.
+        options.setdefault("chains", ((0, 0),))
+        return fastest_from_shortest(self.scene, tour, heading_rad, waypoints=inner, **options)
+
+    def goal_distances(self, goal) -> GoalDistances:
+        """Exact, vectorised distance-to-go to ``goal`` (heading free)."""
+        return GoalDistances(self.graph, self._point(goal, "goal"))
+
+    def distance_field(self, goal, spacing: float = 4.0) -> DistanceField:
+        """Grid-interpolated distance-to-go to ``goal``; about a microsecond a point."""
+        return DistanceField(self.graph, self._point(goal, "goal"), spacing)
+
+
+@lru_cache(maxsize=4)
+def planner_for(scene: Scene) -> Planner:
+    """A shared planner per scene object (scenes are immutable)."""
+    return Planner(scene)
+
+
+TASKS = {"O-A": "OA", "O-B": "OB", "O-C": "OC", "O-A-B-C-O": "OABCO"}
+
+
+def task_points(scene: Scene, task: str) -> list[np.ndarray]:
+    """The named points of a task id such as ``"O-A"`` or ``"O-A-B-C-O"``."""
+    names = task.split("-")
+    if len(names) < 2:
+        raise SceneError(f"task {task!r} must name at least two points, like 'O-A'")
+    return [scene.point(n) for n in names]
+
+
+__all__ = ["Plan", "Planner", "PlanningError", "planner_for", "task_points", "TASKS"]

@@ -1,0 +1,19 @@
+import os
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+import pytest
+
+from sweeper_env.planner import Planner
+from sweeper_env.scene import default_scene
+
+
+@pytest.fixture(scope="session")
+def scene():
+    return default_scene()
+
+
+@pytest.fixture(scope="session")
+def planner(scene):
+    return Planner(scene)

@@ -1,0 +1,64 @@
+"""The planner's exact distance functions against shapely and dense sampling."""
+
+import numpy as np
+import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from sweeper_env import geometry
+
+coord = st.floats(-50, 50, allow_nan=False)
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, coord, coord, coord, coord, coord, coord)
+def test_segment_segment_distance_matches_shapely(a, b, c, d, e, f, g, h):
+    assume(np.hypot(a - c, b - d) > 1e-6 and np.hypot(e - g, f - h) > 1e-6)  # shapely: a point is no line
+    exact = geometry.segment_segment_distance(np.array([a, b]), np.array([c, d]), np.array([e, f]), np.array([g, h]))
+    ref = shapely.LineString([(a, b), (c, d)]).distance(shapely.LineString([(e, f), (g, h)]))
+    assert abs(exact - ref) < 1e-7
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, st.floats(1, 30), st.floats(-4, 4), st.floats(-6, 6), coord, coord, coord, coord)
+def test_arc_segment_distance_matches_dense_sampling(cx, cy, r, a0, sw, e, f, g, h):
+    assume(np.hypot(e - g, f - h) > 1e-6)
+    exact = geometry.arc_segment_distance(np.array([cx, cy]), r, a0, sw, np.array([e, f]), np.array([g, h]))
+    ang = a0 + sw * np.linspace(0, 1, 20001)
+    pts = np.stack([cx + r * np.cos(ang), cy + r * np.sin(ang)], 1)
+    sampled = shapely.distance(shapely.LineString([(e, f), (g, h)]), shapely.points(pts)).min()
+    # sampling can only overestimate; its step bounds how much
+    step = abs(sw) * r / 20000
+    assert exact <= sampled + 1e-7
+    assert sampled - exact <= step + 1e-7
+
+
+@settings(max_examples=200, deadline=None)
+@given(coord, coord, st.floats(0, 20), st.sampled_from([1.0, -1.0]), coord, coord, st.floats(0, 20), st.sampled_from([1.0, -1.0]))
+def test_bitangent_is_tangent_and_oriented(x1, y1, r1, d1, x2, y2, r2, d2):
+    c1, c2 = np.array([x1, y1]), np.array([x2, y2])
+    t1, t2, u, ok = geometry.bitangents(c1, r1, d1, c2, r2, d2)
+    if not ok:
+        return
+    assert abs(np.hypot(*(t1 - c1)) - r1) < 1e-7 and abs(np.hypot(*(t2 - c2)) - r2) < 1e-7
+    # the line t1 -> t2 runs along u, perpendicular to both radii
+    assert np.dot(t2 - t1, u) >= -1e-9
+    if r1 > 1e-6:
+        assert abs(np.dot(t1 - c1, u)) < 1e-6
+        # rotation sense: the centre is on the left for ccw (d=+1), on the right for cw
+        assert np.sign(np.cross(u, c1 - t1)) == d1
+    if r2 > 1e-6:
+        assert abs(np.dot(t2 - c2, u)) < 1e-6
+        assert np.sign(np.cross(u, c2 - t2)) == d2
+
+
+def test_scene_distances_match_shapely(scene):
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 800, (500, 2))
+    d = scene.obstacle_distances(pts)
+    for k, o in enumerate(scene.obstacles):
+        if hasattr(o, "vertices"):
+            ref = shapely.distance(shapely.Polygon(o.vertices), shapely.points(pts))
+        else:
+            ref = np.maximum(np.hypot(*(pts - o.center).T) - o.radius, 0)
+        assert np.allclose(d[:, k], ref, atol=1e-9)

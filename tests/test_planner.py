@@ -1,0 +1,186 @@
+"""Planner output checked against independent computation (shapely, dense sampling, visibility graphs)."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from independent import VisibilityBound, max_curvature, min_distance
+from sweeper_env.planner import PlanningError
+from sweeper_env.scene import SceneError
+
+TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def lower(scene):
+    return VisibilityBound(scene, outer=False)
+
+
+@pytest.fixture(scope="module")
+def upper(scene):
+    return VisibilityBound(scene, outer=True)
+
+
+def assert_legal(scene, path, start, goal, heading=None):
+    pts = path.sample(0.25)
+    assert np.allclose(pts[0], start, atol=1e-9) and np.allclose(pts[-1], goal, atol=1e-9)
+    assert min_distance(scene, pts) >= scene.clearance - TOL
+    # tangent-continuous with every turn of radius >= 10: curvature of the dense polyline <= 1/10
+    # (chords of a circle overestimate its curvature by (d/2)/sin(d/2), 3e-5 at this spacing)
+    assert max_curvature(pts) <= 1 / scene.min_turn_radius * (1 + 1e-4)
+    x0, y0, x1, y1 = scene.bounds
+    assert pts[:, 0].min() >= x0 - 1e-9 and pts[:, 1].min() >= y0 - 1e-9
+    assert pts[:, 0].max() <= x1 + 1e-9 and pts[:, 1].max() <= y1 + 1e-9
+    if heading is not None:
+        d = pts[1] - pts[0]
+        assert abs(math.remainder(math.atan2(d[1], d[0]) - heading, 2 * math.pi)) < 0.02
+
+
+def legal_time(path, v0=5.0):
+    """Driving time computed here from the pieces' geometry and the problem's speed law."""
+    t = 0.0
+    for p in path.pieces:
+        if hasattr(p, "radius"):
+            t += p.radius * abs(p.sweep) * (1 + math.exp(10 - 0.1 * p.radius**2)) / v0
+        else:
+            t += np.hypot(*(p.end - p.start)) / v0
+    return t
+
+
+@pytest.mark.parametrize("goal", ["A", "B", "C"])
+def test_task_paths_are_legal_and_bracketed(scene, planner, lower, upper, goal):
+    o, g = scene.point("O"), scene.point(goal)
+    path = planner.shortest(o, g)
+    assert_legal(scene, path, o, g)
+    assert lower.length(o, g) - TOL <= path.length <= upper.length(o, g) + TOL
+    assert abs(np.sum(np.hypot(*np.diff(path.sample(0.05), axis=0).T)) - path.length) < 1e-3
+
+
+def test_paper_values_and_better(scene, planner):
+    o = scene.point("O")
+    assert round(planner.shortest(o, scene.point("A")).length, 2) == 471.04
+    assert round(planner.shortest(o, scene.point("B")).length, 2) == 853.70
+    assert planner.shortest(o, scene.point("C")).length < 1092.6
+
+
+def test_smooth_tour_is_legal_and_longer_than_cornered(scene, planner, lower, upper):
+    pts = [scene.point(k) for k in "OABCO"]
+    tour = planner.tour(pts)
+    assert_legal(scene, tour, pts[0], pts[-1])
+    samples = tour.sample(0.05)
+    for w in pts[1:-1]:
+        assert np.hypot(*(samples - w).T).min() < 0.05  # passes every waypoint
+    cornered = sum(upper.length(a, b) for a, b in zip(pts, pts[1:]))
+    cornered_low = sum(lower.length(a, b) for a, b in zip(pts, pts[1:]))
+    assert planner.cornered_tour(pts).length <= cornered + TOL
+    assert tour.length > cornered  # smooth turns at A, B, C cost length
+    assert cornered_low <= planner.cornered_tour(pts).length + TOL
+    assert tour.length < 2718.1 + 20  # the paper's impossible 2718.1 is below the cornered tour
+
+
+legal_point = st.tuples(st.floats(0, 800), st.floats(0, 800))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(legal_point, legal_point)
+def test_random_pairs_are_bracketed(scene, planner, lower, upper, a, b):
+    a, b = np.array(a), np.array(b)
+    if scene.clearance_at(np.array([a, b])).min() < scene.clearance or np.hypot(*(a - b)) < 1e-6:
+        return
+    lo, hi = lower.length(a, b), upper.length(a, b)
+    try:
+        path = planner.shortest(a, b)
+    except PlanningError:
+        assert not np.isfinite(hi)
+        return
+    assert_legal(scene, path, a, b)
+    assert lo - TOL <= path.length <= hi + TOL
+
+
+@pytest.mark.parametrize("heading_deg", [0, 90, 45, 200, -30])
+def test_start_heading_is_respected(scene, planner, heading_deg):
+    o, a = scene.point("O") + np.array([20.0, 20.0]), scene.point("A")
+    h = math.radians(heading_deg)
+    path = planner.shortest(o, a, heading_rad=h)
+    assert_legal(scene, path, o, a, heading=h)
+    assert path.length >= planner.shortest(o, a).length - TOL
+
+
+def test_fastest_o_a_beats_the_quoted_time_legally(scene, planner):
+    o, a = scene.point("O"), scene.point("A")
+    path = planner.fastest(o, a)
+    assert_legal(scene, path, o, a)
+    t = legal_time(path)
+    assert abs(t - path.duration(5.0)) < 1e-9
+    assert t <= 94.23
+    assert t < legal_time(planner.shortest(o, a))
+
+
+def test_fastest_with_heading_is_legal(scene, planner):
+    o, a = scene.point("O") + np.array([20.0, 20.0]), scene.point("A")
+    h = math.radians(90)
+    path = planner.fastest(o, a, heading_rad=h, chains=((0, 0),))
+    assert_legal(scene, path, o, a, heading=h)
+    assert legal_time(path) <= legal_time(planner.shortest(o, a, heading_rad=h)) + 1e-9
+
+
+def test_goal_inside_margin_is_named(planner):
+    with pytest.raises(SceneError, match="goal .* obstacle 5"):
+        planner.shortest((0, 0), (150, 150))
+
+
+def test_distance_to_go_is_bracketed_and_field_within_its_bound(scene, planner, lower, upper):
+    goal = scene.point("C")
+    exact = planner.goal_distances(goal)
+    rng = np.random.default_rng(3)
+    pts = rng.uniform(0, 800, (400, 2))
+    pts = pts[scene.clearance_at(pts) >= scene.clearance][:60]
+    d = exact(pts)
+    for p, v in zip(pts, d):
+        assert lower.length(p, goal) - TOL <= v <= upper.length(p, goal) + TOL
+    field = planner.distance_field(goal, spacing=8.0)
+    # Where a whole grid cell is free, the distance is 1-Lipschitz over it, so bilinear error <= h * sqrt(2).
+    h = field.spacing
+    corner = np.floor(pts / h) * h
+    free = scene.clearance_at(corner + h / 2) >= scene.clearance + h / np.sqrt(2)
+    assert free.sum() > 20
+    assert np.all(np.abs(field(pts[free]) - d[free]) <= h * np.sqrt(2) + 1e-9)
+    assert all(abs(field.at(*p) - v) < 1e-9 for p, v in zip(pts[free], field(pts[free])))
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "sweeper_env.planner", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_cli_json_layout():
+    out = run_cli("--json", "--kinds", "shortest", "--tasks", "O-A,O-A-B-C-O")
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert [r["task"] for r in data["results"]] == ["O-A", "O-A-B-C-O"]
+    for r in data["results"]:
+        assert r["kind"] == "shortest" and r["length"] > 0 and r["time"] > 0
+        for piece in r["pieces"]:
+            assert piece["type"] in ("line", "arc")
+            if piece["type"] == "arc":
+                assert piece["direction"] in ("ccw", "cw") and piece["radius"] >= 10
+                assert set(piece) == {"type", "center", "radius", "start", "end", "direction"}
+            else:
+                assert set(piece) == {"type", "start", "end"}
+        # pieces join up end to start
+        for a, b in zip(r["pieces"], r["pieces"][1:]):
+            assert np.allclose(a["end"], b["start"], atol=1e-6)
+
+
+def test_cli_query_plot_and_errors(tmp_path):
+    png = tmp_path / "p.png"
+    out = run_cli("--from", "20,20", "--to", "700,640", "--heading", "45", "--kinds", "shortest", "--plot", str(png))
+    assert out.returncode == 0, out.stderr
+    assert "query" in out.stdout and png.stat().st_size > 10_000
+    bad = run_cli("--from", "0,0", "--to", "150,150")
+    assert bad.returncode == 2 and "goal" in bad.stderr and "obstacle 5" in bad.stderr
