@@ -92,7 +92,7 @@ def plot(plans: list[Plan], scene, filename: str) -> None:
         pts = p.path.sample(1.0)
         ax.plot(pts[:, 0], pts[:, 1], color=colours[i % len(colours)], lw=1.4,
                 ls="-" if p.kind == "shortest" else "--", label=f"{p.task} {p.kind}: {p.length:.1f}, {p.time:.1f} s")
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     fig.savefig(filename, dpi=120, bbox_inches="tight")
     plt.close(fig)
 

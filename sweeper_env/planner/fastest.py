@@ -24,7 +24,6 @@ TWO_PI = 2 * math.pi
 MARGIN = 1e-7
 #: Obstacles farther than this from a piece of the initial path are left out of its constraints.
 NEAR = 60.0
-_DEBUG = False
 
 
 @dataclass
@@ -105,21 +104,10 @@ class _Problem:
                 radius = x[i + 1]
                 center = t.anchor + radius * geometry.unit(x[i])
                 i += 2
-            before, after = [], []
-            c, r = center, radius
-            for _ in range(t.n_before):
-                beta, rho = x[i], x[i + 1]
-                i += 2
-                c = c + (r - rho) * geometry.unit(beta)
-                r = rho
-                before.append((beta, c, r))
-            c, r = center, radius
-            for _ in range(t.n_after):
-                beta, rho = x[i], x[i + 1]
-                i += 2
-                c = c + (r - rho) * geometry.unit(beta)
-                r = rho
-                after.append((beta, c, r))
+            before = _chain(center, radius, x[i:i + 2 * t.n_before])
+            i += 2 * t.n_before
+            after = _chain(center, radius, x[i:i + 2 * t.n_after])
+            i += 2 * t.n_after
             # travel order: before-chain (outermost first), anchor, after-chain
             circles = [(c_, r_) for _, c_, r_ in reversed(before)] + [(center, radius)] + [(c_, r_) for _, c_, r_ in after]
             switches = [b for b, _, _ in reversed(before)] + [b for b, _, _ in after]
@@ -246,14 +234,24 @@ class _Problem:
                 return None
             path = Path.of(pieces, min_length=1e-12)
             violation = self.scene.clearance - path.clearance(self.scene)
-            if _DEBUG:
-                print("attempt", self.margin, violation, res.status, res.message, res.fun, self.constraints(x).min(),
-                      path.inside_bounds(self.scene), path.max_heading_jump(), path.max_gap(), min(a.radius for a in path.arcs))
             if violation <= 0 and is_legal(self.scene, path):
                 return path
             self.margin = max(self.margin, 0.0) + 10 * max(violation, 1e-7)
             self._memo = None
         return None
+
+
+def _chain(center, radius, params) -> list:
+    """Circles chained from (centre, radius), each internally tangent to the previous one.
+
+    ``params`` holds (switch angle, radius) pairs; returns [(switch angle, centre, radius)], nearest first.
+    """
+    out, c, r = [], center, radius
+    for beta, rho in zip(params[0::2], params[1::2]):
+        c = c + (r - rho) * geometry.unit(beta)
+        r = rho
+        out.append((beta, c, r))
+    return out
 
 
 def _bitangent(c1, r1, d1, c2, r2, d2):
@@ -382,7 +380,6 @@ def is_legal(scene: Scene, path: Path, start_heading: float | None = None, waypo
         return False
     if start_heading is not None and abs(math.remainder(path.start_heading - start_heading, TWO_PI)) > 1e-6:
         return False
-    samples = path.sample(0.5)
     for w in waypoints:
         if _path_distance(path, np.asarray(w, float)) > 1e-6:
             return False
