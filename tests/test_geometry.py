@@ -46,10 +46,10 @@ def test_bitangent_is_tangent_and_oriented(x1, y1, r1, d1, x2, y2, r2, d2):
     if r1 > 1e-6:
         assert abs(np.dot(t1 - c1, u)) < 1e-6
         # rotation sense: the centre is on the left for ccw (d=+1), on the right for cw
-        assert np.sign(np.cross(u, c1 - t1)) == d1
+        assert np.sign(geometry.cross(u, c1 - t1)) == d1
     if r2 > 1e-6:
         assert abs(np.dot(t2 - c2, u)) < 1e-6
-        assert np.sign(np.cross(u, c2 - t2)) == d2
+        assert np.sign(geometry.cross(u, c2 - t2)) == d2
 
 
 def test_scene_distances_match_shapely(scene):

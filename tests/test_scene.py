@@ -47,7 +47,8 @@ def test_clockwise_polygon_is_accepted_and_reoriented():
     data["obstacles"][0]["vertices"] = [[10, 10], [30, 30], [30, 10]]
     scene = scene_from_dict(data)
     v = scene.polygons[0].vertices
-    assert np.cross(v[1] - v[0], v[2] - v[1]) > 0
+    e1, e2 = v[1] - v[0], v[2] - v[1]
+    assert e1[0] * e2[1] - e1[1] * e2[0] > 0
 
 
 def test_points_too_close_or_outside_are_refused(scene):

@@ -147,6 +147,11 @@ class Scene:
             raise SceneError(f"unknown point {name!r}; this scene names {sorted(self.points)}") from None
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z of the cross product of 2-D vectors (numpy 2 deprecates np.cross for them)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
 def _convex_ccw(vertices: np.ndarray, label: str) -> np.ndarray:
     """Validate a simple convex polygon, drop collinear vertices, return it counter-clockwise."""
     v = np.asarray(vertices, dtype=float)
@@ -157,14 +162,14 @@ def _convex_ccw(vertices: np.ndarray, label: str) -> np.ndarray:
     if not np.all(np.isfinite(v)):
         raise SceneError(f"{label}: vertices must be finite numbers")
     edge = np.roll(v, -1, axis=0) - v
-    turn = np.cross(edge, np.roll(edge, -1, axis=0))
+    turn = _cross(edge, np.roll(edge, -1, axis=0))
     scale = max(np.abs(v).max(), 1.0) ** 2
     keep = np.abs(np.roll(turn, 1)) > 1e-12 * scale  # vertex i is collinear if edges i-1, i do not turn
     v = v[keep]
     if len(v) < 3:
         raise SceneError(f"{label}: the vertices are collinear; a polygon needs area")
     edge = np.roll(v, -1, axis=0) - v
-    turn = np.cross(edge, np.roll(edge, -1, axis=0))
+    turn = _cross(edge, np.roll(edge, -1, axis=0))
     if not (np.all(turn > 0) or np.all(turn < 0)):
         raise SceneError(f"{label}: polygon is not convex; split it into convex parts")
     if turn[0] < 0:
