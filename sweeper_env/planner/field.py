@@ -34,11 +34,10 @@ class GoalDistances:
         self.node_group = q.circle[order] * 2 + (q.direction[order] < 0)
         self.node_key = np.mod(q.angle[order] * q.direction[order], 2 * np.pi)
         self.node_dist = to_goal[order]
-        self.node_angle = q.angle[order]
         # Re-sort by (group, key in [0, 2 pi)) for searchsorted.
         resort = np.lexsort((self.node_key, self.node_group))
         self.node_group, self.node_key = self.node_group[resort], self.node_key[resort]
-        self.node_dist, self.node_angle = self.node_dist[resort], self.node_angle[resort]
+        self.node_dist = self.node_dist[resort]
         order = order[resort]
         # Arc validity between consecutive nodes, from the query's chain arcs that made it into the graph.
         m = q.matrix.tocsr()
@@ -51,7 +50,6 @@ class GoalDistances:
         rows = np.repeat(np.arange(m.shape[0]), np.diff(m.indptr))
         edges = rows.astype(np.int64) * m.shape[0] + m.indices
         self.next_ok = np.isin(order.astype(np.int64) * m.shape[0] + order[nxt], edges)
-        self.next_index = nxt
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Exact distance-to-go (N,) for points (N, 2); ``inf`` where a point has no legal path."""

@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
 from sweeper_env.planner.path import Arc, Line, Path
-from sweeper_env.scene import Scene, SceneError
+from sweeper_env.scene import Scene
 
 TOL = 1e-9
 DIRECTIONS = np.array([1.0, -1.0])
@@ -320,7 +320,6 @@ class _Query:
             prev_static = np.where(before >= 0, order[np.maximum(before, 0)], -1)[same]
             covered = (prev_static >= 0) & cached[np.maximum(prev_static, 0)]
             known = covered
-        self.chain = (chain_from, chain_to)
         arc_from = np.array(arc_from + chain_from[known].tolist(), int)
         arc_to = np.array(arc_to + chain_to[known].tolist(), int)
         check_from = chain_from[~known]
@@ -372,9 +371,4 @@ def _angle(p: np.ndarray, c: np.ndarray) -> float:
     return float(np.arctan2(p[1] - c[1], p[0] - c[0]))
 
 
-def check_terminal_point(scene: Scene, point, what: str) -> np.ndarray:
-    """A start or goal as an array, or a :class:`SceneError` naming the problem."""
-    return scene.check_point(point, what=what)
-
-
-__all__ = ["TangentGraph", "TerminalCircle", "point_terminal", "pose_terminal", "SceneError", "check_terminal_point"]
+__all__ = ["TangentGraph", "TerminalCircle", "point_terminal", "pose_terminal"]
