@@ -184,3 +184,16 @@ def test_cli_query_plot_and_errors(tmp_path):
     assert "query" in out.stdout and png.stat().st_size > 10_000
     bad = run_cli("--from", "0,0", "--to", "150,150")
     assert bad.returncode == 2 and "goal" in bad.stderr and "obstacle 5" in bad.stderr
+
+
+def test_tour_distance_adds_the_remaining_legs(scene, planner, lower, upper):
+    pts = [scene.point(k) for k in "OABCO"]
+    td = planner.tour_distance(pts, spacing=16.0)
+    legs = [planner.shortest(a, b).length for a, b in zip(pts, pts[1:])]
+    # at each waypoint, the distance to go is the rest of the tour's legs (exactly, at the waypoint itself)
+    for k in range(1, len(pts) - 1):
+        rest = sum(legs[k:])
+        assert abs(td.rest[k - 1] - rest) < 1e-6
+        assert td.at(*pts[k], stage=k) <= rest + 16.0 * np.sqrt(2) + 1e-9
+        assert td.at(*pts[k], stage=k) >= sum(lower.length(a, b) for a, b in zip(pts[k:], pts[k + 1:])) - 16.0 * np.sqrt(2)
+    assert td.rest[-1] == 0.0

@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from sweeper_env.planner.fastest import fastest_from_shortest
-from sweeper_env.planner.field import DistanceField, GoalDistances
+from sweeper_env.planner.field import DistanceField, GoalDistances, TourDistance
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
@@ -95,6 +95,10 @@ class Planner:
     def distance_field(self, goal, spacing: float = 4.0) -> DistanceField:
         """Grid-interpolated distance-to-go to ``goal``; about a microsecond a point."""
         return DistanceField(self.graph, self._point(goal, "goal"), spacing)
+
+    def tour_distance(self, points: Sequence, spacing: float = 4.0) -> TourDistance:
+        """Distance-to-go for a tour: ``.at(x, y, stage)`` to the next waypoint plus the remaining legs."""
+        return TourDistance(self.graph, [self._point(p, f"waypoint {i}") for i, p in enumerate(points)], spacing)
 
 
 @lru_cache(maxsize=4)

@@ -182,3 +182,20 @@ class DistanceField:
         fx, fy = px - i, py - j
         v = self.values
         return float((v[i, j] * (1 - fx) + v[i + 1, j] * fx) * (1 - fy) + (v[i, j + 1] * (1 - fx) + v[i + 1, j + 1] * fx) * fy)
+
+
+class TourDistance:
+    """Distance-to-go along a tour: to the next waypoint, plus the shortest legs of the rest of the tour.
+
+    ``stage`` k means waypoints ``points[1..k]`` are done and ``points[k+1]`` is next (0-based legs).
+    """
+
+    def __init__(self, graph: TangentGraph, points, spacing: float = 4.0):
+        pts = [np.asarray(p, float) for p in points]
+        self.fields = [DistanceField(graph, p, spacing) for p in pts[1:]]
+        legs = [float(self.fields[k].exact(pts[k][None])[0]) for k in range(len(self.fields))]
+        # rest[k]: length of the legs after the one leading to points[k + 1]
+        self.rest = np.r_[np.cumsum(legs[::-1])[::-1][1:], 0.0]
+
+    def at(self, x: float, y: float, stage: int) -> float:
+        return self.fields[stage].at(x, y) + float(self.rest[stage])
