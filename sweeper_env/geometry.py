@@ -241,13 +241,19 @@ def _scene_arrays(scene):
     return cache
 
 
-def _inside_any_polygon(scene, points):
-    """(N,) whether each point lies strictly inside some polygon obstacle."""
-    _, _, _, starts, ends, owner, _, _, _, firsts = _scene_arrays(scene)
-    if not len(owner) or not len(points):
-        return np.zeros(len(points), bool)
-    side = cross(ends[None] - starts[None], points[:, None] - starts[None])
-    return np.any(np.minimum.reduceat(side, firsts, axis=1) > 0, axis=1)
+def _inside_candidates(scene, points, i, e):
+    """Items among broad-phase pairs (item i, edge e) whose point lies strictly inside that edge's polygon.
+
+    Pairs come grouped by item then edge, so each (item, polygon) group is contiguous.
+    """
+    _, _, _, starts, ends, owner, _, _, _, _ = _scene_arrays(scene)
+    if not len(i):
+        return np.zeros(0, int)
+    s, t = starts[e], ends[e]
+    side = (t[:, 0] - s[:, 0]) * (points[i, 1] - s[:, 1]) - (t[:, 1] - s[:, 1]) * (points[i, 0] - s[:, 0])
+    key = i * len(scene.obstacles) + owner[e]
+    first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    return i[first][np.minimum.reduceat(side, first) > 0]
 
 
 def _broadphase(scene, lo, hi, cutoff):
@@ -259,6 +265,35 @@ def _broadphase(scene, lo, hi, cutoff):
     return item_e, edge, item_d, disc_of[obst]
 
 
+def _point_segment_dist2(px, py, ax, ay, dx, dy, inv_len2):
+    """Squared distance from points to segments a + t (dx, dy), flat component arrays (hot loop)."""
+    t = ((px - ax) * dx + (py - ay) * dy) * inv_len2
+    np.clip(t, 0.0, 1.0, out=t)
+    ex = px - ax - t * dx
+    ey = py - ay - t * dy
+    return ex * ex + ey * ey
+
+
+def _segment_pair_distance(a, b, c, e):
+    """Exact distance between segment pairs a-b and c-e, (M, 2) each, in component form."""
+    ax, ay, bx, by = a[:, 0], a[:, 1], b[:, 0], b[:, 1]
+    cx, cy, ex, ey = c[:, 0], c[:, 1], e[:, 0], e[:, 1]
+    ux, uy, vx, vy = bx - ax, by - ay, ex - cx, ey - cy
+    lu, lv = ux * ux + uy * uy, vx * vx + vy * vy
+    iu = np.divide(1.0, lu, out=np.zeros_like(lu), where=lu > 0)
+    iv = np.divide(1.0, lv, out=np.zeros_like(lv), where=lv > 0)
+    d2 = np.minimum(
+        np.minimum(_point_segment_dist2(ax, ay, cx, cy, vx, vy, iv), _point_segment_dist2(bx, by, cx, cy, vx, vy, iv)),
+        np.minimum(_point_segment_dist2(cx, cy, ax, ay, ux, uy, iu), _point_segment_dist2(ex, ey, ax, ay, ux, uy, iu)),
+    )
+    o1 = ux * (cy - ay) - uy * (cx - ax)
+    o2 = ux * (ey - ay) - uy * (ex - ax)
+    o3 = vx * (ay - cy) - vy * (ax - cx)
+    o4 = vx * (by - cy) - vy * (bx - cx)
+    d2[(o1 * o2 < 0) & (o3 * o4 < 0)] = 0.0
+    return np.sqrt(d2)
+
+
 def min_clearance_segments(scene, a, b, cutoff):
     """Distance from each segment a-b (M, 2) to the nearest obstacle, exact below ``cutoff`` (else >= cutoff)."""
     a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
@@ -268,11 +303,43 @@ def min_clearance_segments(scene, a, b, cutoff):
     _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
     if len(i):
-        np.minimum.at(out, i, segment_segment_distance(a[i], b[i], starts[e], ends[e]))
+        np.minimum.at(out, i, _segment_pair_distance(a[i], b[i], starts[e], ends[e]))
+        out[_inside_candidates(scene, a, i, e)] = 0.0  # wholly inside a polygon: no edge is crossed
     if len(j):
         np.minimum.at(out, j, np.maximum(point_segment_distance(centers[k], a[j], b[j]) - radii[k], 0.0))
-    out[_inside_any_polygon(scene, a)] = 0.0
     return out
+
+
+def _arc_pair_distance(cx, cy, r, a0, sw, q0, q1):
+    """Exact distance between arcs (component arrays) and segments q0-q1 (M, 2); see arc_segment_distance."""
+    direction = np.where(sw >= 0, 1.0, -1.0)
+    span = np.abs(sw) + 1e-12
+
+    def on_arc(x, y):
+        return np.mod((np.arctan2(y - cy, x - cx) - a0) * direction, TWO_PI) <= span
+
+    e0x, e0y = cx + r * np.cos(a0), cy + r * np.sin(a0)
+    e1x, e1y = cx + r * np.cos(a0 + sw), cy + r * np.sin(a0 + sw)
+    ax, ay, bx, by = q0[:, 0], q0[:, 1], q1[:, 0], q1[:, 1]
+    ux, uy = bx - ax, by - ay
+    lu = ux * ux + uy * uy
+    iu = np.divide(1.0, lu, out=np.zeros_like(lu), where=lu > 0)
+    best = np.sqrt(np.minimum(_point_segment_dist2(e0x, e0y, ax, ay, ux, uy, iu), _point_segment_dist2(e1x, e1y, ax, ay, ux, uy, iu)))
+    for px, py in ((ax, ay), (bx, by)):  # segment ends to the arc
+        ends = np.sqrt(np.minimum((px - e0x) ** 2 + (py - e0y) ** 2, (px - e1x) ** 2 + (py - e1y) ** 2))
+        radial = np.abs(np.hypot(px - cx, py - cy) - r)
+        best = np.minimum(best, np.where(on_arc(px, py), np.minimum(radial, ends), ends))
+    t = ((cx - ax) * ux + (cy - ay) * uy) * iu  # foot of the centre on the segment's line
+    fx, fy = ax + t * ux, ay + t * uy
+    h = np.hypot(fx - cx, fy - cy)
+    interior = (t >= 0) & (t <= 1) & (h > 0) & on_arc(fx, fy)
+    best = np.where(interior, np.minimum(best, np.abs(h - r)), best)
+    half = np.sqrt(np.maximum(r * r - h * h, 0.0) * iu)
+    meets = (h <= r) & (lu > 0)
+    for tt in (t - half, t + half):  # crossings of the segment with the circle, on the arc
+        hit = meets & (tt >= 0) & (tt <= 1) & on_arc(ax + tt * ux, ay + tt * uy)
+        best = np.where(hit, 0.0, best)
+    return best
 
 
 def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
@@ -288,10 +355,10 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
     _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, center - radius[:, None], center + radius[:, None], cutoff)
     if len(i):
-        d = arc_segment_distance(center[i], radius[i], start[i], sweep_signed[i], starts[e], ends[e])
+        d = _arc_pair_distance(center[i, 0], center[i, 1], radius[i], start[i], sweep_signed[i], starts[e], ends[e])
         np.minimum.at(out, i, d)
+        out[_inside_candidates(scene, arc_point(center, radius, start), i, e)] = 0.0
     if len(j):
         d = point_arc_distance(centers[k], center[j], radius[j], start[j], sweep_signed[j]) - radii[k]
         np.minimum.at(out, j, np.maximum(d, 0.0))
-    out[_inside_any_polygon(scene, arc_point(center, radius, start))] = 0.0
     return out

@@ -17,6 +17,9 @@ def test_segment_segment_distance_matches_shapely(a, b, c, d, e, f, g, h):
     exact = geometry.segment_segment_distance(np.array([a, b]), np.array([c, d]), np.array([e, f]), np.array([g, h]))
     ref = shapely.LineString([(a, b), (c, d)]).distance(shapely.LineString([(e, f), (g, h)]))
     assert abs(exact - ref) < 1e-7
+    # the component-form kernel the planner's clearance checks run
+    fast = geometry._segment_pair_distance(np.array([[a, b]]), np.array([[c, d]]), np.array([[e, f]]), np.array([[g, h]]))
+    assert abs(fast[0] - ref) < 1e-7
 
 
 @settings(max_examples=200, deadline=None)
@@ -31,6 +34,10 @@ def test_arc_segment_distance_matches_dense_sampling(cx, cy, r, a0, sw, e, f, g,
     step = abs(sw) * r / 20000
     assert exact <= sampled + 1e-7
     assert sampled - exact <= step + 1e-7
+    fast = geometry._arc_pair_distance(
+        np.array([cx]), np.array([cy]), np.array([r]), np.array([a0]), np.array([sw]), np.array([[e, f]]), np.array([[g, h]])
+    )
+    assert abs(fast[0] - exact) < 1e-7
 
 
 @settings(max_examples=200, deadline=None)

@@ -9,7 +9,7 @@ turning circle of a given direction (a start heading, or a tour's waypoint circl
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,37 +55,39 @@ def pose_terminal(point: np.ndarray, heading_rad: float, radius: float, start: b
     return out
 
 
-@dataclass
-class _Nodes:
-    """Node table: each node is a point on a circle, travelled in a direction."""
-
-    circle: list = field(default_factory=list)
-    angle: list = field(default_factory=list)
-    direction: list = field(default_factory=list)
-    point: list = field(default_factory=list)
-
-
 class TangentGraph:
     """The scene's static tangent graph; :meth:`shortest` answers queries between terminals."""
 
     def __init__(self, scene: Scene):
         self.scene = scene
-        centers, radii, owner = [], [], []
+        centers, radii, owner, cone_start, cone_width = [], [], [], [], []
         for index, obstacle in enumerate(scene.obstacles):
             if hasattr(obstacle, "vertices"):
-                centers.extend(obstacle.vertices)
-                radii.extend([scene.clearance] * len(obstacle.vertices))
-                owner.extend([index] * len(obstacle.vertices))
+                v = obstacle.vertices
+                centers.extend(v)
+                radii.extend([scene.clearance] * len(v))
+                owner.extend([index] * len(v))
+                # Outward normals of the edges before and after each vertex bound the part of its circle
+                # that lies on the inflated boundary; elsewhere the circle is inside the margin.
+                e = np.roll(v, -1, axis=0) - v
+                normal = np.arctan2(-e[:, 0], e[:, 1])
+                before = np.roll(normal, 1)
+                cone_start.extend(before)
+                cone_width.extend(np.mod(normal - before, 2 * np.pi))
             else:
                 centers.append(obstacle.center)
                 radii.append(obstacle.radius + scene.clearance)
                 owner.append(index)
+                cone_start.append(0.0)
+                cone_width.append(2 * np.pi)
+        self.cone_start = np.array(cone_start, float)
+        self.cone_width = np.array(cone_width, float)
         self.owner = np.array(owner, int)
         self.centers = np.array(centers, float).reshape(-1, 2)
         self.radii = np.array(radii, float)
         self._build()
 
-    # -- static part ------------------------------------------------------------------------------------
+    # -- checks -----------------------------------------------------------------------------------------
 
     def _segments_ok(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         if len(a) == 0:
@@ -103,14 +105,24 @@ class TangentGraph:
         ok &= geometry.min_clearance_arcs(self.scene, center, radius, start, sweep_signed, c) >= c - TOL
         return ok
 
-    def _tangents(self, ci, ri, di, cj, rj, dj):
-        """Valid tangent lines between circle sets (broadcast arrays); returns (t_i, t_j, ok)."""
-        ti, tj, _, ok = geometry.bitangents(ci, ri, di, cj, rj, dj)
-        shape = ok.shape
-        flat_ok = ok.reshape(-1).copy()
-        idx = np.flatnonzero(flat_ok)
-        flat_ok[idx] = self._segments_ok(ti.reshape(-1, 2)[idx], tj.reshape(-1, 2)[idx])
-        return ti, tj, flat_ok.reshape(shape)
+    def _tangents(self, centers, radii, cf, df, ct, dt):
+        """Legal tangent lines for flat candidate lists (from circle, direction, to circle, direction).
+
+        Returns the kept candidates' index and their tangent points on both circles.
+        """
+        t1, t2, _, ok = geometry.bitangents(centers[cf], radii[cf], df, centers[ct], radii[ct], dt)
+        # A tangent point outside its vertex's normal cone is inside the margin: drop it before the exact check.
+        for circ, t in ((cf, t1), (ct, t2)):
+            static = circ < len(self.radii)
+            sc = circ[static]
+            rel = t[static] - self.centers[sc]
+            off = np.mod(np.arctan2(rel[:, 1], rel[:, 0]) - self.cone_start[sc], 2 * np.pi)
+            ok[static] &= (off <= self.cone_width[sc] + 1e-9) | (off >= 2 * np.pi - 1e-9)
+        keep = np.flatnonzero(ok)
+        keep = keep[self._segments_ok(t1[keep], t2[keep])]
+        return keep, t1[keep], t2[keep]
+
+    # -- static part ------------------------------------------------------------------------------------
 
     def _build(self) -> None:
         n = len(self.radii)
@@ -124,37 +136,20 @@ class TangentGraph:
         I, J = np.meshgrid(ids, ids, indexing="ij")
         off = I != J
         I, J = I[off], J[off]
-        seg_from, seg_to, seg_len = [], [], []
-        nodes = _Nodes()
-        for di in DIRECTIONS:
-            for dj in DIRECTIONS:
-                ti, tj, ok = self._tangents(
-                    self.centers[I], self.radii[I], di, self.centers[J], self.radii[J], dj
-                )
-                for k in np.flatnonzero(ok):
-                    a = self._add_node(nodes, I[k], di, ti[k])
-                    b = self._add_node(nodes, J[k], dj, tj[k])
-                    seg_from.append(a)
-                    seg_to.append(b)
-                    seg_len.append(float(np.hypot(*(tj[k] - ti[k]))))
-        self.static_nodes = nodes
-        self.static_segments = (np.array(seg_from, int), np.array(seg_to, int), np.array(seg_len, float))
-        self.n_static_nodes = len(nodes.circle)
+        cf, ct = np.tile(I, 4), np.tile(J, 4)
+        df = np.repeat([1.0, 1.0, -1.0, -1.0], len(I))
+        dt = np.repeat([1.0, -1.0, 1.0, -1.0], len(I))
+        keep, t1, t2 = self._tangents(self.centers, self.radii, cf, df, ct, dt)
+        m = len(keep)
+        circle = np.r_[cf[keep], ct[keep]]
+        point = np.concatenate([t1, t2]).reshape(-1, 2)
+        rel = point - self.centers[circle]
+        self.static_nodes = (circle, np.arctan2(rel[:, 1], rel[:, 0]), np.r_[df[keep], dt[keep]], point)
+        self.static_segments = (np.arange(m), m + np.arange(m), np.hypot(*(t2 - t1).T) if m else np.zeros(0))
+        self.n_static_nodes = 2 * m
         self.static_arc_ok = None
         q = _Query(self, [], [])
-        ok = np.zeros(self.n_static_nodes, bool)
-        for node, good in q.arc_ok.items():
-            ok[node] = good
-        self.static_arc_ok = ok
-
-    def _add_node(self, nodes: _Nodes, circle: int, direction: float, point: np.ndarray) -> int:
-        c = self.centers[circle] if circle < len(self.radii) else None
-        nodes.circle.append(int(circle))
-        nodes.direction.append(float(direction))
-        nodes.point.append(np.asarray(point, float))
-        rel = point - c if c is not None else np.zeros(2)
-        nodes.angle.append(float(np.arctan2(rel[1], rel[0])))
-        return len(nodes.circle) - 1
+        self.static_arc_ok = q.static_chain_ok
 
     # -- queries ----------------------------------------------------------------------------------------
 
@@ -181,171 +176,139 @@ class TangentGraph:
 
 
 class _Query:
-    """A static graph augmented with start and goal terminals, as a sparse matrix."""
+    """The static graph augmented with start and goal terminals, as a sparse matrix.
+
+    Nodes are points on circles, travelled in a direction: the static nodes first, then one super node per
+    start and goal terminal, the terminal circles' anchor points, then the new tangent points.
+    """
 
     def __init__(self, graph: TangentGraph, starts, goals):
-        self.g = graph
-        n_static_circles = len(graph.radii)
-        st = graph.static_nodes
-        circle = list(st.circle)
-        angle = list(st.angle)
-        direction = list(st.direction)
-        point = list(st.point)
-        self.circle_center = [*graph.centers]
-        self.circle_radius = [*graph.radii]
-        rows, cols, weights = [graph.static_segments[0]], [graph.static_segments[1]], [graph.static_segments[2]]
+        n_sc = len(graph.radii)
+        s_tc = [(k, tc) for k, group in enumerate(starts) for tc in group]
+        g_tc = [(k, tc) for k, group in enumerate(goals) for tc in group]
+        n_s, n_g = len(s_tc), len(g_tc)
+        terms = [tc for _, tc in s_tc] + [tc for _, tc in g_tc]
+        self.circle_center = np.concatenate([graph.centers, np.array([t.center for t in terms]).reshape(-1, 2)])
+        self.circle_radius = np.concatenate([graph.radii, np.array([t.radius for t in terms], float)])
+        s_circ = n_sc + np.arange(n_s)
+        g_circ = n_sc + n_s + np.arange(n_g)
 
-        def add_node(c, a, d, p):
-            circle.append(c)
-            angle.append(a)
-            direction.append(d)
-            point.append(np.asarray(p, float))
-            return len(circle) - 1
+        st_circle, st_angle, st_dir, st_point = graph.static_nodes
+        n0 = graph.n_static_nodes
+        self.start_super = n0 + np.arange(len(starts))
+        self.goal_super = n0 + len(starts) + np.arange(len(goals))
+        base = n0 + len(starts) + len(goals)
+        anchors = base + np.arange(n_s + n_g)  # anchor node of terminal circle n_sc + i
+        anchor_of = np.full(len(self.circle_radius), -1)
+        anchor_of[n_sc:] = anchors
+        tdir = np.array([t.direction for t in terms], float)
+        tang = np.array([t.angle for t in terms], float)
+        tpoint = np.array([t.point for t in terms]).reshape(-1, 2)
 
-        def add_circle(tc: TerminalCircle):
-            self.circle_center.append(tc.center)
-            self.circle_radius.append(tc.radius)
-            return len(self.circle_radius) - 1
-
-        # Terminal circles: starts then goals.
-        start_tc = [(s_idx, tc) for s_idx, group in enumerate(starts) for tc in group]
-        goal_tc = [(g_idx, tc) for g_idx, group in enumerate(goals) for tc in group]
-        s_circle = [add_circle(tc) for _, tc in start_tc]
-        g_circle = [add_circle(tc) for _, tc in goal_tc]
-        self.start_super = np.array([add_node(-1, 0.0, 0.0, np.zeros(2)) for _ in starts], int)
-        self.goal_super = np.array([add_node(-1, 0.0, 0.0, np.zeros(2)) for _ in goals], int)
-        s_anchor = [add_node(c, tc.angle, tc.direction, tc.point) for c, (_, tc) in zip(s_circle, start_tc)]
-        g_anchor = [add_node(c, tc.angle, tc.direction, tc.point) for c, (_, tc) in zip(g_circle, goal_tc)]
-        for (s_idx, _), node in zip(start_tc, s_anchor):
-            rows.append([self.start_super[s_idx]]); cols.append([node]); weights.append([0.0])
-        for (g_idx, _), node in zip(goal_tc, g_anchor):
-            rows.append([node]); cols.append([self.goal_super[g_idx]]); weights.append([0.0])
-
-        static_c = graph.centers
-        static_r = graph.radii
-        terminal_arcs = []  # (anchor node, other node, on start circle?) to join along a terminal circle
-
-        def connect(c_from, r_from, d_from, c_to, r_to, d_to, from_circle, to_circle):
-            """Tangents between two circle sets; returns added (from node, to node) lists."""
-            ti, tj, ok = graph._tangents(c_from, r_from, d_from, c_to, r_to, d_to)
-            out = []
-            for idx in zip(*np.nonzero(ok)):
-                fc, tcirc = from_circle[idx], to_circle[idx]
-                a = add_node(fc, _angle(ti[idx], self.circle_center[fc]), float(np.broadcast_to(d_from, ok.shape)[idx]), ti[idx])
-                b = add_node(tcirc, _angle(tj[idx], self.circle_center[tcirc]), float(np.broadcast_to(d_to, ok.shape)[idx]), tj[idx])
-                rows.append([a]); cols.append([b]); weights.append([float(np.hypot(*(tj[idx] - ti[idx])))])
-                out.append((a, b))
-            return out
-
-        n_s = len(start_tc)
-        n_g = len(goal_tc)
-        ids = np.arange(n_static_circles)
+        # Candidate tangents: start circles -> static, static -> goal circles, start -> goal circles.
+        sc_ids = np.arange(n_sc)
+        cand = []
         if n_s:
-            sc = np.array([tc.center for _, tc in start_tc]).reshape(-1, 1, 1, 2)
-            sr = np.array([tc.radius for _, tc in start_tc]).reshape(-1, 1, 1)
-            sd = np.array([tc.direction for _, tc in start_tc]).reshape(-1, 1, 1)
-            s_circ = np.array(s_circle).reshape(-1, 1, 1)
-            # start circles -> static circles, both arrival directions
-            for a, b in connect(
-                sc, sr, sd, static_c[None, :, None], static_r[None, :, None], DIRECTIONS[None, None, :],
-                np.broadcast_to(s_circ, (n_s, n_static_circles, 2)), np.broadcast_to(ids[None, :, None], (n_s, n_static_circles, 2)),
-            ):
-                terminal_arcs.append((a, True))
+            a, b, dd = np.meshgrid(s_circ, sc_ids, DIRECTIONS, indexing="ij")
+            cand.append((a.ravel(), self._dir(a.ravel(), tdir, n_sc), b.ravel(), dd.ravel()))
         if n_g:
-            gc = np.array([tc.center for _, tc in goal_tc]).reshape(1, -1, 1, 2)
-            gr = np.array([tc.radius for _, tc in goal_tc]).reshape(1, -1, 1)
-            gd = np.array([tc.direction for _, tc in goal_tc]).reshape(1, -1, 1)
-            g_circ = np.array(g_circle).reshape(1, -1, 1)
-            for a, b in connect(
-                static_c[:, None, None], static_r[:, None, None], DIRECTIONS[None, None, :], gc, gr, gd,
-                np.broadcast_to(ids[:, None, None], (n_static_circles, n_g, 2)), np.broadcast_to(g_circ, (n_static_circles, n_g, 2)),
-            ):
-                terminal_arcs.append((b, False))
+            a, dd, b = np.meshgrid(sc_ids, DIRECTIONS, g_circ, indexing="ij")
+            cand.append((a.ravel(), dd.ravel(), b.ravel(), self._dir(b.ravel(), tdir, n_sc)))
         if n_s and n_g:
-            for a, b in connect(
-                sc[:, :, 0], sr[:, :, 0], sd[:, :, 0], gc[:, :, 0], gr[:, :, 0], gd[:, :, 0],
-                np.broadcast_to(s_circ[:, :, 0], (n_s, n_g)), np.broadcast_to(g_circ[:, :, 0], (n_s, n_g)),
-            ):
-                terminal_arcs.append((a, True))
-                terminal_arcs.append((b, False))
+            a, b = np.meshgrid(s_circ, g_circ, indexing="ij")
+            cand.append((a.ravel(), self._dir(a.ravel(), tdir, n_sc), b.ravel(), self._dir(b.ravel(), tdir, n_sc)))
+        if cand:
+            cf, df, ct, dt = (np.concatenate(x) for x in zip(*cand))
+            keep, t1, t2 = graph._tangents(self.circle_center, self.circle_radius, cf, df, ct, dt)
+            cf, df, ct, dt = cf[keep], df[keep], ct[keep], dt[keep]
+        else:
+            cf = ct = np.zeros(0, int)
+            df = dt = np.zeros(0)
+            t1 = t2 = np.zeros((0, 2))
+        m = len(cf)
+        first_new = base + n_s + n_g
+        from_node = first_new + np.arange(m)
+        to_node = first_new + m + np.arange(m)
 
-        self.circle = np.array(circle, int)
-        self.angle = np.array(angle, float)
-        self.direction = np.array(direction, float)
-        self.point = np.array(point, float).reshape(-1, 2)
-        n_nodes = len(circle)
-        self.circle_center = np.array(self.circle_center, float).reshape(-1, 2)
-        self.circle_radius = np.array(self.circle_radius, float)
+        # Node table.
+        new_circle = np.concatenate([cf, ct])
+        new_point = np.concatenate([t1, t2]).reshape(-1, 2)
+        rel = new_point - self.circle_center[new_circle]
+        self.circle = np.concatenate([st_circle, np.full(len(starts) + len(goals), -1), n_sc + np.arange(n_s + n_g), new_circle])
+        self.angle = np.concatenate([st_angle, np.zeros(len(starts) + len(goals)), tang, np.arctan2(rel[:, 1], rel[:, 0])])
+        self.direction = np.concatenate([st_dir, np.zeros(len(starts) + len(goals)), tdir, df, dt])
+        self.point = np.concatenate([st_point.reshape(-1, 2), np.zeros((len(starts) + len(goals), 2)), tpoint, new_point])
+        n_nodes = len(self.circle)
 
-        # Arcs along terminal circles: from the anchor to every departure, from every arrival to the anchor.
-        anchor_of = {}
-        for c, node in zip(s_circle, s_anchor):
-            anchor_of[c] = node
-        for c, node in zip(g_circle, g_anchor):
-            anchor_of[c] = node
-        arc_from, arc_to = [], []
-        for node, on_start in terminal_arcs:
-            anchor = anchor_of[self.circle[node]]  # a bare point (radius 0) joins at zero cost
-            arc_from.append(anchor if on_start else node)
-            arc_to.append(node if on_start else anchor)
-        # Arcs along static circles: consecutive nodes of one circle and direction, in that direction.
-        static_mask = (self.circle >= 0) & (self.circle < n_static_circles)
-        sidx = np.flatnonzero(static_mask)
-        key_angle = self.angle[sidx] * self.direction[sidx]  # sort in travel order
-        order = sidx[np.lexsort((key_angle, self.direction[sidx], self.circle[sidx]))]
+        rows = [graph.static_segments[0], from_node]
+        cols = [graph.static_segments[1], to_node]
+        weights = [graph.static_segments[2], np.hypot(*(t2 - t1).T) if m else np.zeros(0)]
+        # Super nodes join their terminals' anchors at no cost.
+        rows += [self.start_super[[k for k, _ in s_tc]], anchors[n_s:]]
+        cols += [anchors[:n_s], self.goal_super[[k for k, _ in g_tc]]]
+        weights += [np.zeros(n_s), np.zeros(n_g)]
+
+        # Arcs along terminal circles: anchor -> each departure, each arrival -> anchor (a bare point: 0).
+        leaves = cf >= n_sc
+        arrives = ct >= n_sc + n_s
+        arc_from = np.concatenate([anchor_of[cf[leaves]], to_node[arrives]])
+        arc_to = np.concatenate([from_node[leaves], anchor_of[ct[arrives]]])
+        n_terminal_arcs = len(arc_from)
+
+        # Arcs along static circles: consecutive nodes of one circle and direction, in travel order.
+        sidx = np.flatnonzero((self.circle >= 0) & (self.circle < n_sc))
+        order = sidx[np.lexsort((self.angle[sidx] * self.direction[sidx], self.direction[sidx], self.circle[sidx]))]
         grp_c, grp_d = self.circle[order], self.direction[order]
+        new_group = np.ones(len(order), bool)
+        new_group[1:] = (grp_c[1:] != grp_c[:-1]) | (grp_d[1:] != grp_d[:-1])
+        starts_of_group = np.flatnonzero(new_group)
+        ends_of_group = np.append(starts_of_group[1:] - 1, len(order) - 1) if len(order) else np.zeros(0, int)
         nxt = np.roll(order, -1)
-        same = (grp_c == np.roll(grp_c, -1)) & (grp_d == np.roll(grp_d, -1))
-        # the last of each group wraps round to the group's first
-        starts_of_group = np.flatnonzero(np.r_[True, (grp_c[1:] != grp_c[:-1]) | (grp_d[1:] != grp_d[:-1])])
-        ends_of_group = np.r_[starts_of_group[1:] - 1, len(order) - 1]
-        nxt = nxt.copy()
-        nxt[ends_of_group] = order[starts_of_group]
-        same[ends_of_group] = True
-        single = starts_of_group == ends_of_group
-        same[ends_of_group[single]] = False
-        chain_from, chain_to = order[same], nxt[same]
+        nxt[ends_of_group] = order[starts_of_group]  # the last of each group wraps round to its first
+        has_next = np.ones(len(order), bool)
+        has_next[ends_of_group[starts_of_group == ends_of_group]] = False  # a lone node has no arc
+        chain_from, chain_to = order[has_next], nxt[has_next]
         known = np.zeros(len(chain_from), bool)
         cached = graph.static_arc_ok
         if cached is not None and len(order):
             # A chain arc between static nodes was checked at build; an arc inside a checked static arc is
             # a part of it. Find each position's static predecessor (cyclic within its group).
-            is_static = order < graph.n_static_nodes
-            pos = np.arange(len(order))
-            marks = np.where(is_static, pos, -1)
+            marks = np.where(order < n0, np.arange(len(order)), -1)
             before = np.maximum.accumulate(marks)
-            group = np.cumsum(np.r_[True, (grp_c[1:] != grp_c[:-1]) | (grp_d[1:] != grp_d[:-1])]) - 1
+            group = np.cumsum(new_group) - 1
             last_static = np.maximum.reduceat(marks, starts_of_group)
             before = np.where(before >= starts_of_group[group], before, last_static[group])
-            prev_static = np.where(before >= 0, order[np.maximum(before, 0)], -1)[same]
-            covered = (prev_static >= 0) & cached[np.maximum(prev_static, 0)]
-            known = covered
-        arc_from = np.array(arc_from + chain_from[known].tolist(), int)
-        arc_to = np.array(arc_to + chain_to[known].tolist(), int)
-        check_from = chain_from[~known]
-        check_to = chain_to[~known]
-        trusted = len(arc_from) - int(known.sum())  # terminal arcs come first and are checked below
-        arc_from = np.r_[arc_from[:trusted], check_from, arc_from[trusted:]]
-        arc_to = np.r_[arc_to[:trusted], check_to, arc_to[trusted:]]
-        n_check = trusted + len(check_from)
-        if len(arc_from):
-            c = self.circle[arc_from]
-            d = self.direction[arc_from]
-            sw = geometry.sweep(self.angle[arc_from], self.angle[arc_to], d)
-            radius = self.circle_radius[c]
-            ok = np.ones(len(arc_from), bool)
-            real = (radius > 0) & (np.arange(len(arc_from)) < n_check)
-            ok[real] = graph._arcs_ok(self.circle_center[c[real]], radius[real], self.angle[arc_from[real]], (d * sw)[real])
-            self.arc_ok = dict(zip(arc_from.tolist(), ok.tolist())) if cached is None else None
-            rows.append(arc_from[ok]); cols.append(arc_to[ok]); weights.append((radius * sw)[ok])
-        r = np.concatenate([np.asarray(x, int).reshape(-1) for x in rows])
-        cc = np.concatenate([np.asarray(x, int).reshape(-1) for x in cols])
-        w = np.concatenate([np.asarray(x, float).reshape(-1) for x in weights])
+            prev_static = np.where(before >= 0, order[np.maximum(before, 0)], -1)[has_next]
+            known = (prev_static >= 0) & cached[np.maximum(prev_static, 0)]
+        arc_from = np.concatenate([arc_from, chain_from[~known], chain_from[known]]).astype(int)
+        arc_to = np.concatenate([arc_to, chain_to[~known], chain_to[known]]).astype(int)
+        n_check = n_terminal_arcs + int((~known).sum())
+        c = self.circle[arc_from]
+        d = self.direction[arc_from]
+        sw = geometry.sweep(self.angle[arc_from], self.angle[arc_to], d)
+        radius = self.circle_radius[c]
+        ok = np.ones(len(arc_from), bool)
+        check = (radius > 0) & (np.arange(len(arc_from)) < n_check)
+        ok[check] = graph._arcs_ok(self.circle_center[c[check]], radius[check], self.angle[arc_from[check]], (d * sw)[check])
+        if cached is None:  # building: remember each static node's outgoing chain arc
+            self.static_chain_ok = np.zeros(n0, bool)
+            chain_part = slice(n_terminal_arcs, None)
+            self.static_chain_ok[arc_from[chain_part]] = ok[chain_part]
+        rows.append(arc_from[ok]); cols.append(arc_to[ok]); weights.append((radius * sw)[ok])
+
+        r = np.concatenate(rows).astype(int)
+        cc = np.concatenate(cols).astype(int)
+        w = np.concatenate(weights).astype(float)
         # Parallel edges would be summed by the sparse constructor: keep the lightest of each.
-        order = np.lexsort((w, cc, r))
-        r, cc, w = r[order], cc[order], w[order]
-        first = np.r_[True, (r[1:] != r[:-1]) | (cc[1:] != cc[:-1])]
+        o = np.lexsort((w, cc, r))
+        r, cc, w = r[o], cc[o], w[o]
+        first = np.ones(len(r), bool)
+        first[1:] = (r[1:] != r[:-1]) | (cc[1:] != cc[:-1])
         self.matrix = sp.csr_matrix((w[first], (r[first], cc[first])), shape=(n_nodes, n_nodes))
+
+    @staticmethod
+    def _dir(circles, tdir, n_sc):
+        return tdir[circles - n_sc]
 
     def path(self, pred: np.ndarray, target: int) -> Path:
         nodes = []
@@ -365,10 +328,6 @@ class _Query:
             else:
                 pieces.append(Line(self.point[a], self.point[b]))
         return Path.of(pieces).merged()
-
-
-def _angle(p: np.ndarray, c: np.ndarray) -> float:
-    return float(np.arctan2(p[1] - c[1], p[0] - c[0]))
 
 
 __all__ = ["TangentGraph", "TerminalCircle", "point_terminal", "pose_terminal"]
