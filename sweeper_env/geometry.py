@@ -362,3 +362,42 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
         d = point_arc_distance(centers[k], center[j], radius[j], start[j], sweep_signed[j]) - radii[k]
         np.minimum.at(out, j, np.maximum(d, 0.0))
     return out
+
+
+def first_within(start, heading_rad, curvature, length, target, tol):
+    """Arc length (<= ``length``) at which a line or arc first comes within ``tol`` of ``target``, or None.
+
+    The motion starts at ``start`` with ``heading_rad`` and constant ``curvature`` (+ left).
+    """
+    px, py = float(start[0]) - float(target[0]), float(start[1]) - float(target[1])
+    if px * px + py * py <= tol * tol:
+        return 0.0
+    ux, uy = np.cos(heading_rad), np.sin(heading_rad)
+    if abs(curvature) < 1e-12:
+        # |p + s u|^2 = tol^2  ->  s^2 + 2 (p.u) s + |p|^2 - tol^2 = 0
+        b = px * ux + py * uy
+        disc = b * b - (px * px + py * py - tol * tol)
+        if disc < 0:
+            return None
+        s = -b - np.sqrt(disc)
+        return float(s) if 0.0 <= s <= length else None
+    r = 1.0 / abs(curvature)
+    d = np.sign(curvature)
+    cx, cy = -d * r * uy, d * r * ux  # centre relative to start, target at origin: c = p + r n
+    cx, cy = px + cx, py + cy
+    dist_c = np.hypot(cx, cy)
+    # points of the circle at distance tol from the target: cos(phi - psi) = (r^2 + D^2 - tol^2) / (2 r D)
+    if dist_c < 1e-15:
+        return None if abs(r - tol) > 0 else 0.0
+    cos_val = (r * r + dist_c * dist_c - tol * tol) / (2 * r * dist_c)
+    if cos_val > 1:
+        return None
+    psi = np.arctan2(-cy, -cx)  # direction from the centre to the target
+    half = np.arccos(max(cos_val, -1.0))
+    a0 = np.arctan2(py - cy, px - cx)  # start's angle about the centre
+    best = None
+    for phi in (psi - half, psi + half):
+        s = r * np.mod((phi - a0) * d, TWO_PI)
+        if s <= length and (best is None or s < best):
+            best = float(s)
+    return best

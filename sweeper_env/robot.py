@@ -6,6 +6,8 @@ The planner times its paths with :func:`speed_limit` and the environment moves t
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sweeper_env.scene.model import DEFAULT_MAX_SPEED
@@ -17,6 +19,11 @@ ROLLOVER_GAIN = 0.1
 
 def speed_limit(radius: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED) -> np.ndarray | float:
     """Fastest legal speed on an arc of ``radius`` (units); ``inf`` radius (a line) gives ``max_speed``."""
+    if isinstance(radius, float):  # the environment's per-step call: no array overhead
+        if math.isinf(radius):
+            return max_speed
+        exponent = ROLLOVER_OFFSET - ROLLOVER_GAIN * radius * radius
+        return 0.0 if exponent > 700 else max_speed / (1.0 + math.exp(exponent))
     r = np.asarray(radius, dtype=float)
     with np.errstate(over="ignore"):
         v = max_speed / (1.0 + np.exp(ROLLOVER_OFFSET - ROLLOVER_GAIN * np.square(r)))

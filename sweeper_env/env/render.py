@@ -1,0 +1,87 @@
+"""Pygame drawing of an episode: scene, margins, robot and trail, lidar rays and the planner's path."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from sweeper_env.planner.plot import margin_outline
+
+SIZE = 600
+
+
+class Renderer:
+    def __init__(self, scene, mode: str, fps: int):
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+        import pygame
+
+        self.pg = pygame
+        self.scene = scene
+        self.mode = mode
+        self.fps = fps
+        x0, y0, x1, y1 = scene.bounds
+        self.scale = SIZE / max(x1 - x0, y1 - y0)
+        self.origin = (x0, y0)
+        if mode == "human":
+            pygame.init()
+            pygame.display.init()
+            self.screen = pygame.display.set_mode((SIZE, SIZE))
+            self.clock = pygame.time.Clock()
+        else:
+            self.screen = None
+        self.canvas = pygame.Surface((SIZE, SIZE))
+        self.background = self._background()
+
+    def _xy(self, p):
+        return (int(round((p[0] - self.origin[0]) * self.scale)), int(round(SIZE - (p[1] - self.origin[1]) * self.scale)))
+
+    def _background(self):
+        pg = self.pg
+        surf = pg.Surface((SIZE, SIZE))
+        surf.fill((255, 255, 255))
+        for o in self.scene.obstacles:
+            pg.draw.polygon(surf, (243, 217, 217), [self._xy(p) for p in margin_outline(o, self.scene.clearance)])
+        for o in self.scene.obstacles:
+            if hasattr(o, "vertices"):
+                pg.draw.polygon(surf, (85, 85, 85), [self._xy(p) for p in o.vertices])
+            else:
+                pg.draw.circle(surf, (85, 85, 85), self._xy(o.center), int(round(o.radius * self.scale)))
+        return surf
+
+    def draw(self, env, path):
+        pg = self.pg
+        c = self.canvas
+        c.blit(self.background, (0, 0))
+        if path is not None:
+            pts = [self._xy(p) for p in path.sample(4.0)]
+            if len(pts) > 1:
+                pg.draw.lines(c, (80, 140, 230), False, pts, 1)
+        for t in env.targets:
+            pg.draw.circle(c, (40, 160, 60), self._xy(t), 4)
+        st = env._state
+        if st is not None:
+            if len(env.trail) > 1:
+                pg.draw.lines(c, (230, 120, 30), False, [self._xy(p) for p in env.trail], 2)
+            x, y, h = st["x"], st["y"], st["heading"]
+            if env.n_rays:
+                ranges = env.world.lidar(x, y, h, env.n_rays, env.lidar_range, env.lidar_fov)
+                from sweeper_env.world import _ray_offsets
+
+                for r, a in zip(ranges, h + _ray_offsets(env.n_rays, env.lidar_fov)):
+                    pg.draw.line(c, (200, 200, 120), self._xy((x, y)), self._xy((x + r * math.cos(a), y + r * math.sin(a))), 1)
+            pg.draw.circle(c, (200, 40, 40), self._xy((x, y)), 5)
+            nose = (x + 12 * math.cos(h), y + 12 * math.sin(h))
+            pg.draw.line(c, (200, 40, 40), self._xy((x, y)), self._xy(nose), 2)
+        if self.mode == "human":
+            self.screen.blit(c, (0, 0))
+            pg.event.pump()
+            pg.display.flip()
+            self.clock.tick(self.fps)
+            return None
+        return np.transpose(np.array(pg.surfarray.pixels3d(c)), axes=(1, 0, 2)).copy()
+
+    def close(self):
+        if self.mode == "human":
+            self.pg.display.quit()
