@@ -2,6 +2,8 @@ import os
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+# keep the optimum cache of a test run apart from the user's
+os.environ["SWEEPER_ENV_CACHE"] = os.path.join(os.path.dirname(__file__), "..", ".pytest_cache", "sweeper_env_optimum")
 
 import pytest
 

@@ -21,8 +21,19 @@ from sweeper_env.planner import Planner, planner_for
 from sweeper_env.scene import Scene
 
 
+def _code_key() -> str:
+    """Hash of the planner's sources, so that a changed planner never reads an old answer."""
+    import sweeper_env.planner as planner_pkg
+
+    folder = FilePath(planner_pkg.__file__).parent
+    digest = hashlib.sha256()
+    for name in sorted(p.name for p in folder.glob("*.py")):
+        digest.update((folder / name).read_bytes())
+    return digest.hexdigest()[:12]
+
+
 def _scene_key(scene: Scene) -> str:
-    parts = [repr(scene.bounds), repr(scene.clearance), repr(scene.max_speed), repr(scene.min_turn_radius)]
+    parts = [_code_key(), repr(scene.bounds), repr(scene.clearance), repr(scene.max_speed), repr(scene.min_turn_radius)]
     for o in scene.obstacles:
         parts.append(repr(np.round(o.vertices, 12).tolist()) if hasattr(o, "vertices") else repr((o.center.tolist(), o.radius)))
     return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]

@@ -13,7 +13,7 @@ from gymnasium import spaces
 
 from sweeper_env import geometry
 from sweeper_env.env import optimum
-from sweeper_env.planner import planner_for, task_points
+from sweeper_env.planner import PlanningError, planner_for, task_points
 from sweeper_env.planner.field import GoalDistances, TourDistance
 from sweeper_env.planner.path import Arc, Line
 from sweeper_env.robot import integrate, speed_limit
@@ -210,7 +210,12 @@ class SweeperEnv(gym.Env):
             self._distance = self._tour_distance
         else:
             self._distance = _GoalSequence(self.planner, points)
-        shortest = optimum.shortest(self.scene, points, heading)
+        try:
+            shortest = optimum.shortest(self.scene, points, heading)
+        except PlanningError:
+            # No legal path leaves this heading (say, facing a wall up close): the episode can only fail,
+            # and its limits come from the heading-free optimum.
+            shortest = optimum.shortest(self.scene, points, None)
         self._optimal_length = shortest.length
         self._shortest_time = shortest.duration(self.v0)
         self._points = points
@@ -301,6 +306,8 @@ class SweeperEnv(gym.Env):
             st["stage"] += 1
             reached_goal = st["stage"] == len(self.targets)
         dtg_next = 0.0 if reached_goal else self._distance_to_go(nx, ny, min(st["stage"], len(self.targets) - 1))
+        if not math.isfinite(dtg_next):  # inside a margin the exact distance has no path: never reward that
+            dtg_next = self._dtg + moved
         terms = {"time": -elapsed, "shaping": self.shaping * (self._dtg - dtg_next) / self.v0, "penalty": 0.0}
         self._dtg = dtg_next
         terminated = reached_goal
@@ -322,7 +329,7 @@ class SweeperEnv(gym.Env):
             info.update(self._episode_summary(cause))
         if self.render_mode == "human":
             self.render()
-        return self._observation(), reward, terminated, truncated, info
+        return self._observation(), reward, bool(terminated), bool(truncated), info
 
     def _episode_summary(self, cause: str) -> dict:
         st = self._state
