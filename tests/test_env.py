@@ -293,4 +293,17 @@ def test_made_by_id_in_fresh_processes():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "ok (2, 42) (2, 42)" in out.stdout
+    assert "ok (2, 44) (2, 44)" in out.stdout
+
+
+def test_record_video(tmp_path):
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(SweeperEnv(render_mode="rgb_array", **FAST), str(tmp_path), episode_trigger=lambda e: True,
+                      disable_logger=True)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(np.array([0.0, 0.0]))
+    env.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000

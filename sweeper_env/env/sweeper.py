@@ -47,7 +47,7 @@ class SweeperEnv(gym.Env):
 
     ## Observation Space
 
-    ``obs_mode="flat"`` (default): one ``Box`` of ``10 + n_rays`` entries, all within [-1, 1]; ``"dict"``:
+    ``obs_mode="flat"`` (default): one ``Box`` of ``12 + n_rays`` entries, all within [-1, 1]; ``"dict"``:
     the same as named entries.
 
     | entries | name | meaning |
@@ -57,8 +57,8 @@ class SweeperEnv(gym.Env):
     | 4 | speed | last speed / 5 |
     | 5 | curvature | last curvature / (1/10) |
     | 6 | speed_limit | rollover limit at the last curvature / 5 |
-    | 7-9 | goal | next target in the robot frame (forward, left) / diagonal, and its distance / diagonal |
-    | 10- | lidar | ranges / ``lidar_range`` over ``lidar_fov_deg`` (0 = touching, 1 = nothing in range) |
+    | 7-11 | goal | next target in the robot frame (forward, left) / diagonal, its distance / diagonal, and the cos, sin of its bearing |
+    | 12- | lidar | ranges / ``lidar_range`` over ``lidar_fov_deg`` (0 = touching, 1 = nothing in range) |
 
     ## Rewards
 
@@ -160,7 +160,7 @@ class SweeperEnv(gym.Env):
         self.penalty = penalty
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         entries = {
-            "position": 2, "heading": 2, "speed": 1, "curvature": 1, "speed_limit": 1, "goal": 3, "lidar": n_rays,
+            "position": 2, "heading": 2, "speed": 1, "curvature": 1, "speed_limit": 1, "goal": 5, "lidar": n_rays,
         }
         self._entries = entries
         low = {"lidar": 0.0, "speed": 0.0, "speed_limit": 0.0}
@@ -197,10 +197,13 @@ class SweeperEnv(gym.Env):
         if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
             raise ValueError("start and goal coincide")
         heading = options.get("heading", self.start_heading)
+        self._optimum_heading = heading  # None: the fastest path's own heading, whose optimum is that path
         if heading == "random":
             heading = self._random_heading(points[0])
         elif heading is None:
             heading = float(optimum.fastest(self.scene, points, None)["start_heading"])
+        if self._optimum_heading is not None:
+            self._optimum_heading = heading
         heading = float(heading)
         if not math.isfinite(heading):
             raise ValueError(f"heading must be finite, got {heading!r}")
@@ -335,7 +338,7 @@ class SweeperEnv(gym.Env):
         st = self._state
         success = cause == "goal"
         if self.optimal_time_kind == "fastest":
-            best_time = optimum.fastest(self.scene, self._points, self._start_heading)["time"]
+            best_time = optimum.fastest(self.scene, self._points, self._optimum_heading)["time"]
         else:
             best_time = self._shortest_time
         return {
@@ -363,7 +366,7 @@ class SweeperEnv(gym.Env):
             "speed": (st["speed"] / self.v0,),
             "curvature": (k / self.k_max,),
             "speed_limit": (limit / self.v0,),
-            "goal": ((c * dx + s * dy) / self._diag, (-s * dx + c * dy) / self._diag, math.hypot(dx, dy) / self._diag),
+            "goal": self._goal_features(c * dx + s * dy, -s * dx + c * dy),
         }
         lidar = self.world.lidar(x, y, h, self.n_rays, self.lidar_range, self.lidar_fov) / self.lidar_range
         if self.obs_mode == "dict":
@@ -377,6 +380,15 @@ class SweeperEnv(gym.Env):
             i += len(v)
         flat[i:] = lidar
         return np.clip(flat, self.observation_space.low, 1.0)
+
+    def _goal_features(self, forward: float, left: float) -> tuple:
+        """Target in the robot frame: (forward, left, distance) / diagonal, then the bearing's cos and sin.
+
+        The bearing stays informative up close, where the scaled offsets shrink to nothing.
+        """
+        dist = math.hypot(forward, left)
+        cb, sb = (forward / dist, left / dist) if dist > 0 else (1.0, 0.0)
+        return (forward / self._diag, left / self._diag, dist / self._diag, cb, sb)
 
     # -- rendering ------------------------------------------------------------------------------------
 

@@ -1,0 +1,174 @@
+"""Evaluate an agent against the planner's optimum: ``python -m agents.evaluate --agent ppo --task O-A``.
+
+Runs N episodes with a deterministic policy and reports success rate, mean time and length, their ratios to
+the planner's fastest time and shortest length for the same start, the minimum clearance, and the counts
+of collisions, rollovers and time-outs; ``--json`` writes them, ``--plot`` draws the trajectories over the
+analytic path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path as FilePath
+
+import numpy as np
+
+PRETRAINED = FilePath(__file__).parent / "pretrained"
+
+
+def make_env(task: str, start_heading, **kwargs):
+    import gymnasium as gym
+
+    import sweeper_env  # noqa: F401
+
+    return gym.make("sweeper_env/Sweeper-v0", task=task, start_heading=start_heading, **kwargs)
+
+
+def ppo_policy(model_path: str | FilePath):
+    from stable_baselines3 import PPO
+
+    model = PPO.load(str(model_path), device="cpu")
+
+    def act(env, obs):
+        action, _ = model.predict(obs, deterministic=True)
+        return action
+
+    return act
+
+
+def tracker_policy():
+    from agents.tracker import Tracker
+
+    tracker = Tracker()
+
+    def act(env, obs):
+        if obs is None:  # a new episode
+            tracker.reset(env)
+            return None
+        return tracker(env)
+
+    return act
+
+
+def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
+             env_kwargs: dict | None = None) -> tuple[dict, list[np.ndarray], object]:
+    """Run the episodes; returns (summary dict, trajectories, the env's optimal path for the plot)."""
+    heading = None if start_heading == "default" else start_heading
+    env = make_env(task, heading, **(env_kwargs or {}))
+    act = tracker_policy() if agent == "tracker" else ppo_policy(model)
+    infos, trajectories = [], []
+    for k in range(episodes):
+        obs, _ = env.reset(seed=seed + k)
+        if agent == "tracker":
+            act(env, None)
+        while True:
+            obs, _, term, trunc, info = env.step(act(env, obs))
+            if term or trunc:
+                break
+        infos.append(info)
+        trajectories.append(np.array(env.unwrapped.trail))
+    ok = [i for i in infos if i["is_success"]]
+    summary = {
+        "task": task,
+        "agent": agent,
+        "episodes": episodes,
+        "success_rate": len(ok) / episodes,
+        "time_mean": float(np.mean([i["path_time"] for i in ok])) if ok else math.nan,
+        "length_mean": float(np.mean([i["path_length"] for i in ok])) if ok else math.nan,
+        "time_ratio_mean": float(np.mean([i["time_ratio"] for i in ok])) if ok else math.nan,
+        "length_ratio_mean": float(np.mean([i["length_ratio"] for i in ok])) if ok else math.nan,
+        "optimal_time_mean": float(np.mean([i["optimal_time"] for i in infos])),
+        "optimal_length_mean": float(np.mean([i["optimal_length"] for i in infos])),
+        "min_clearance": float(min(i["min_clearance"] for i in infos)),
+        "collisions": sum(i["cause"] == "collision" for i in infos),
+        "rollovers": sum(i["cause"] == "rollover" for i in infos),
+        "timeouts": sum(i["cause"] == "time_limit" for i in infos),
+        "out_of_bounds": sum(i["cause"] == "out_of_bounds" for i in infos),
+    }
+    from sweeper_env.env import optimum
+
+    base = env.unwrapped
+    best = optimum.fastest(base.scene, base._points, base._optimum_heading)
+    env.close()
+    return summary, trajectories, (base.scene, best["pieces"])
+
+
+def format_rows(rows: list[dict]) -> str:
+    head = f"{'agent':<8} {'task':<10} {'eps':>4} {'success':>8} {'time':>8} {'t/opt':>7} {'length':>8} {'l/opt':>7} {'clear':>7} {'coll':>5} {'roll':>5} {'t-out':>5}"
+    out = [head]
+    for r in rows:
+        out.append(
+            f"{r['agent']:<8} {r['task']:<10} {r['episodes']:>4} {r['success_rate']:>8.0%} {r['time_mean']:>8.2f} "
+            f"{r['time_ratio_mean']:>7.4f} {r['length_mean']:>8.2f} {r['length_ratio_mean']:>7.4f} "
+            f"{r['min_clearance']:>7.3f} {r['collisions']:>5} {r['rollovers']:>5} {r['timeouts']:>5}"
+        )
+    return "\n".join(out)
+
+
+def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]], title: str = "") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.tracker import path_from_dicts
+    from sweeper_env.planner.plot import draw_scene
+
+    scene, pieces = optimum_info
+    fig, ax = plt.subplots(figsize=(7, 7))
+    draw_scene(ax, scene)
+    best = path_from_dicts(pieces).sample(1.0)
+    ax.plot(best[:, 0], best[:, 1], color="black", lw=2.5, alpha=0.5, label="planner: fastest")
+    colours = {"ppo": "tab:orange", "tracker": "tab:blue"}
+    for name, trajs in runs.items():
+        for i, t in enumerate(trajs):
+            ax.plot(t[:, 0], t[:, 1], color=colours.get(name, "tab:green"), lw=1, alpha=0.6, label=name if i == 0 else None)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(title)
+    fig.savefig(filename, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
+    ap.add_argument("--agent", choices=["ppo", "tracker"], required=True)
+    ap.add_argument("--task", default="O-A", choices=["O-A", "O-B", "O-C", "O-A-B-C-O"])
+    src = ap.add_mutually_exclusive_group()
+    src.add_argument("--model", help="a PPO model .zip (from train.py's run directory)")
+    src.add_argument("--pretrained", action="store_true", help="the model shipped in agents/pretrained/")
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--start-heading", default="default", choices=["default", "random"],
+                    help="the fastest path's heading (default) or a seeded random legal heading per episode")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", help="write the summary here")
+    ap.add_argument("--plot", help="draw the trajectories over the analytic path (PNG)")
+    args = ap.parse_args(argv)
+    model = None
+    if args.agent == "ppo":
+        if args.pretrained:
+            model = PRETRAINED / f"{args.task}.zip"
+            if not model.exists():
+                print(f"error: no pretrained model for {args.task} in {PRETRAINED}", file=sys.stderr)
+                return 2
+        elif args.model:
+            model = FilePath(args.model)
+            if not model.exists():
+                print(f"error: model {model} does not exist", file=sys.stderr)
+                return 2
+        else:
+            print("error: --agent ppo needs --model PATH or --pretrained", file=sys.stderr)
+            return 2
+    summary, trajs, best = evaluate(args.agent, args.task, args.episodes, model, args.start_heading, args.seed)
+    print(format_rows([summary]))
+    if args.json:
+        FilePath(args.json).write_text(json.dumps(summary, indent=1))
+    if args.plot:
+        plot_trajectories(args.plot, best, {args.agent: trajs}, f"{args.task}: {args.agent}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,103 @@
+"""The expert baseline: a controller that drives the env along the planner's fastest path.
+
+Feed-forward from the path (its speed law and curvature) plus feedback: each control period it picks the
+one constant-curvature arc from the robot's true pose through the path point one period ahead (pure
+pursuit), at the fastest speed the rollover law and the path allow. Constant controls cannot follow a
+line-to-arc junction exactly inside one period, so the path is planned with ``margin`` extra clearance.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from sweeper_env.env import optimum
+from sweeper_env.planner.path import Arc, Line, Path
+from sweeper_env.robot import speed_limit
+
+
+def path_from_dicts(pieces: list[dict]) -> Path:
+    """A :class:`Path` from the planner's JSON pieces."""
+    out = []
+    for p in pieces:
+        if p["type"] == "line":
+            out.append(Line(np.array(p["start"]), np.array(p["end"])))
+        else:
+            c = np.array(p["center"])
+            a0 = math.atan2(p["start"][1] - c[1], p["start"][0] - c[0])
+            a1 = math.atan2(p["end"][1] - c[1], p["end"][0] - c[0])
+            d = 1.0 if p["direction"] == "ccw" else -1.0
+            sweep = ((a1 - a0) * d) % (2 * math.pi)
+            out.append(Arc(c, float(p["radius"]), a0, d * sweep))
+    return Path(tuple(out))
+
+
+class Tracker:
+    """Call :meth:`reset` with the env after ``env.reset``, then ``action = tracker(env)`` each step."""
+
+    def __init__(self, margin: float = 0.3, lookahead_periods: float = 1.0):
+        self.margin = margin
+        self.lookahead = lookahead_periods
+        self.path: Path | None = None
+
+    def reset(self, env) -> Path:
+        base = env.unwrapped
+        scene = dataclasses.replace(base.scene, clearance=base.scene.clearance + self.margin)
+        plan = optimum.fastest(scene, base._points, base._start_heading)
+        self.path = path_from_dicts(plan["pieces"])
+        self._samples = self.path.sample(0.25)
+        seg = np.hypot(*np.diff(self._samples, axis=0).T)
+        self._s = np.concatenate([[0.0], np.cumsum(seg)])
+        # speed and curvature of the path at each sample, to read ahead
+        self._kappa = np.zeros(len(self._samples))
+        self._vmax = np.full(len(self._samples), base.v0)
+        s0 = 0.0
+        for piece in self.path.pieces:
+            sel = (self._s >= s0 - 1e-9) & (self._s <= s0 + piece.length + 1e-9)
+            if isinstance(piece, Arc):
+                self._kappa[sel] = piece.direction / piece.radius
+                self._vmax[sel] = np.minimum(self._vmax[sel], speed_limit(piece.radius, base.v0))
+            s0 += piece.length
+        self._index = 0
+        return self.path
+
+    def __call__(self, env) -> np.ndarray:
+        base = env.unwrapped
+        st = base._state
+        x, y, h = st["x"], st["y"], st["heading"]
+        # progress: nearest sample ahead of the last one (the path never doubles back within a window)
+        window = slice(self._index, min(self._index + 400, len(self._samples)))
+        d = np.hypot(self._samples[window, 0] - x, self._samples[window, 1] - y)
+        self._index += int(np.argmin(d))
+        s_here = self._s[self._index]
+        # speed over the coming period: the slowest the path allows there
+        ahead = (self._s >= s_here) & (self._s <= s_here + base.v0 * base.dt * self.lookahead + 1e-9)
+        v = float(self._vmax[ahead].min()) if ahead.any() else base.v0
+        target_s = s_here + v * base.dt * self.lookahead
+        j = min(int(np.searchsorted(self._s, target_s)), len(self._samples) - 1)
+        if j >= len(self._samples) - 1:
+            tx, ty = self.path.end  # the goal itself
+        else:
+            tx, ty = self._samples[j]
+        dx, dy = tx - x, ty - y
+        dist = math.hypot(dx, dy)
+        alpha = math.atan2(dy, dx) - h
+        alpha = (alpha + math.pi) % (2 * math.pi) - math.pi
+        kappa = 2.0 * math.sin(alpha) / max(dist, 1e-9)  # the arc tangent to the heading through the target
+        kappa = float(np.clip(kappa, -base.k_max, base.k_max))
+        if kappa != 0.0:
+            v = min(v, speed_limit(1.0 / abs(kappa), base.v0) * (1 - 1e-9))
+        return np.array([2.0 * v / base.v0 - 1.0, kappa / base.k_max], dtype=np.float64)
+
+
+def run_episode(env, tracker: Tracker, seed: int | None = None, options=None, max_steps: int = 100_000):
+    """One tracked episode; returns (final info, trajectory (N, 2))."""
+    env.reset(seed=seed, options=options)
+    tracker.reset(env)
+    for _ in range(max_steps):
+        _, _, term, trunc, info = env.step(tracker(env))
+        if term or trunc:
+            return info, np.array(env.unwrapped.trail)
+    raise RuntimeError("episode did not end")

@@ -1,0 +1,64 @@
+"""Agents: the tracker reaches every goal legally; train.py writes a run and resumes it; evaluate's JSON."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from agents.tracker import Tracker, run_episode
+from sweeper_env.env import SweeperEnv
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("task", ["O-A", "O-B", "O-C", "O-A-B-C-O"])
+def test_tracker_reaches_the_goal_legally(task):
+    env = SweeperEnv(task=task)
+    info, trail = run_episode(env, Tracker(), seed=0)
+    assert info["is_success"] and info["cause"] == "goal"
+    assert info["min_clearance"] >= 10.0 and info["total_cost"] == 0
+    assert info["time_ratio"] <= 1.01
+
+
+def run(*args, timeout=900):
+    out = subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out
+
+
+def test_train_smoke_and_resume(tmp_path):
+    common = ["train.py", "--task", "O-A", "--n-envs", "2", "--out", str(tmp_path / "run"), "--eval-episodes", "1",
+              "--eval-freq", "1024", "--checkpoint-freq", "1024", "--no-progress", "--no-tracker"]
+    run(*common, "--timesteps", "2048")
+    d = tmp_path / "run"
+    for name in ("model.zip", "vecnormalize.pkl", "evaluation.json", "trajectories.png", "learning_curve.png", "config.json"):
+        assert (d / name).exists(), name
+    assert any((d / "tb").iterdir())
+    first = json.loads((d / "evaluation.json").read_text())
+    assert first["timesteps"] >= 2048
+    assert set(first["evaluations"][0]) >= {"success_rate", "time_ratio_mean", "collisions"}
+    # a second run in the same folder without --resume is refused, so nothing is overwritten
+    refused = subprocess.run([sys.executable, *common, "--timesteps", "2048"], cwd=ROOT, capture_output=True, text=True)
+    assert refused.returncode == 2 and "--resume" in refused.stderr
+    out = run(*common, "--timesteps", "4096", "--resume")
+    assert "resuming" in out.stdout and "from step 2048" in out.stdout
+    second = json.loads((d / "evaluation.json").read_text())
+    assert second["timesteps"] >= 4096
+    steps = sorted(int(p.name.split("_")[2]) for p in (d / "checkpoints").glob("rl_model_*_steps.zip"))
+    assert steps[-1] >= 4096 and 2048 in steps
+
+
+def test_evaluate_cli_json(tmp_path):
+    out_json = tmp_path / "e.json"
+    run("-m", "agents.evaluate", "--agent", "tracker", "--task", "O-A", "--episodes", "2", "--json", str(out_json),
+        "--plot", str(tmp_path / "e.png"))
+    data = json.loads(out_json.read_text())
+    keys = {"task", "agent", "episodes", "success_rate", "time_mean", "length_mean", "time_ratio_mean",
+            "length_ratio_mean", "min_clearance", "collisions", "rollovers", "timeouts"}
+    assert keys <= set(data) and data["episodes"] == 2 and data["agent"] == "tracker"
+    assert (tmp_path / "e.png").stat().st_size > 10_000
+    bad = subprocess.run([sys.executable, "-m", "agents.evaluate", "--agent", "ppo", "--task", "O-A"], cwd=ROOT,
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--model" in bad.stderr
