@@ -147,11 +147,13 @@ def main(argv=None) -> int:
     chosen = best if best.exists() else out / "model.zip"
 
     rows, runs = [], {}
-    summary, trajs, optimum_info = ev.evaluate("ppo", args.task, args.eval_episodes, chosen, "default", args.seed)
+    eval_kwargs = {k: v for k, v in env_kwargs.items() if k != "task"}
+    summary, trajs, optimum_info = ev.evaluate("ppo", args.task, args.eval_episodes, chosen, "default", args.seed,
+                                               eval_kwargs)
     rows.append(summary)
     runs["ppo"] = trajs
     if not args.no_tracker:
-        tsum, ttrajs, _ = ev.evaluate("tracker", args.task, 1, None, "default", args.seed)
+        tsum, ttrajs, _ = ev.evaluate("tracker", args.task, 1, None, "default", args.seed, eval_kwargs)
         rows.append(tsum)
         runs["tracker"] = ttrajs
     result = {"task": args.task, "seed": args.seed, "timesteps": int(model.num_timesteps), "wall_time_s": wall,

@@ -19,6 +19,16 @@ import numpy as np
 PRETRAINED = FilePath(__file__).parent / "pretrained"
 
 
+def run_env_kwargs(model: FilePath) -> dict:
+    """The env options a model was trained with: its run's config.json, or ``<model>.json`` beside it."""
+    for cfg in (FilePath(model).with_suffix(".json"), FilePath(model).parent / "config.json"):
+        if cfg.exists():
+            kwargs = dict(json.loads(cfg.read_text()).get("env_kwargs", {}))
+            kwargs.pop("task", None)
+            return kwargs
+    return {}
+
+
 def make_env(task: str, start_heading, **kwargs):
     import gymnasium as gym
 
@@ -161,7 +171,9 @@ def main(argv=None) -> int:
         else:
             print("error: --agent ppo needs --model PATH or --pretrained", file=sys.stderr)
             return 2
-    summary, trajs, best = evaluate(args.agent, args.task, args.episodes, model, args.start_heading, args.seed)
+    env_kwargs = run_env_kwargs(model) if model is not None else {}
+    summary, trajs, best = evaluate(args.agent, args.task, args.episodes, model, args.start_heading, args.seed,
+                                    env_kwargs)
     print(format_rows([summary]))
     if args.json:
         FilePath(args.json).write_text(json.dumps(summary, indent=1))

@@ -24,6 +24,9 @@ sweeper_env/Sweeper-v0:
       log_std: -1.6
     env_kwargs:
       optimal_time: fastest
+      # firmware-style clamp to the rollover limit: exploration noise on curvature then slows the robot
+      # instead of rolling it over (without it PPO learned to drive at 4.5 everywhere: time ratio 1.13)
+      speed_limiter: true
   O-A:
     <<: *default
   O-B:

@@ -14,14 +14,13 @@ from gymnasium import spaces
 from sweeper_env import geometry
 from sweeper_env.env import optimum
 from sweeper_env.planner import PlanningError, planner_for, task_points
-from sweeper_env.planner.field import GoalDistances, TourDistance
+from sweeper_env.planner.field import TourDistance
 from sweeper_env.planner.path import Arc, Line
 from sweeper_env.robot import integrate, speed_limit
 from sweeper_env.scene import Scene, SceneError, default_scene, load_scene
 from sweeper_env.world import World
 
 TASKS = ("O-A", "O-B", "O-C", "O-A-B-C-O", "random")
-CAUSES = ("goal", "collision", "rollover", "out_of_bounds", "time_limit")
 
 
 class SweeperEnv(gym.Env):
@@ -162,7 +161,6 @@ class SweeperEnv(gym.Env):
         entries = {
             "position": 2, "heading": 2, "speed": 1, "curvature": 1, "speed_limit": 1, "goal": 5, "lidar": n_rays,
         }
-        self._entries = entries
         low = {"lidar": 0.0, "speed": 0.0, "speed_limit": 0.0}
         if obs_mode == "flat":
             size = sum(entries.values())
@@ -212,7 +210,7 @@ class SweeperEnv(gym.Env):
         if fixed:
             self._distance = self._tour_distance
         else:
-            self._distance = _GoalSequence(self.planner, points)
+            self._distance = TourDistance(self.planner.graph, points, spacing=None)  # exact: no grid to build
         try:
             shortest = optimum.shortest(self.scene, points, heading)
         except PlanningError:
@@ -412,18 +410,6 @@ class SweeperEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # pygame surfaces do not pickle; a copy draws afresh
         return state
-
-
-class _GoalSequence:
-    """Exact distance-to-go through targets in order (for starts and goals known only at reset)."""
-
-    def __init__(self, planner, points):
-        self.exact = [GoalDistances(planner.graph, p) for p in points[1:]]
-        legs = [float(self.exact[k](points[k][None])[0]) for k in range(len(self.exact))]
-        self.rest = np.append(np.cumsum(legs[::-1])[::-1][1:], 0.0)
-
-    def at(self, x: float, y: float, stage: int) -> float:
-        return float(self.exact[stage](np.array([[x, y]]))[0]) + float(self.rest[stage])
 
 
 @lru_cache(maxsize=16)

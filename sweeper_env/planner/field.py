@@ -51,6 +51,9 @@ class GoalDistances:
         edges = rows.astype(np.int64) * m.shape[0] + m.indices
         self.next_ok = np.isin(order.astype(np.int64) * m.shape[0] + order[nxt], edges)
 
+    def at(self, x: float, y: float) -> float:
+        return float(self(np.array([[x, y]]))[0])
+
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Exact distance-to-go (N,) for points (N, 2); ``inf`` where a point has no legal path."""
         p = np.asarray(points, float).reshape(-1, 2)
@@ -188,12 +191,17 @@ class TourDistance:
     """Distance-to-go along a tour: to the next waypoint, plus the shortest legs of the rest of the tour.
 
     ``stage`` k means waypoints ``points[1..k]`` are done and ``points[k+1]`` is next (0-based legs).
+    With ``spacing`` None each leg is answered exactly (slower per call, nothing to build).
     """
 
-    def __init__(self, graph: TangentGraph, points, spacing: float = 4.0):
+    def __init__(self, graph: TangentGraph, points, spacing: float | None = 4.0):
         pts = [np.asarray(p, float) for p in points]
-        self.fields = [DistanceField(graph, p, spacing) for p in pts[1:]]
-        legs = [float(self.fields[k].exact(pts[k][None])[0]) for k in range(len(self.fields))]
+        if spacing is None:
+            self.fields = [GoalDistances(graph, p) for p in pts[1:]]
+        else:
+            self.fields = [DistanceField(graph, p, spacing) for p in pts[1:]]
+        exact = [f if spacing is None else f.exact for f in self.fields]
+        legs = [float(exact[k](pts[k][None])[0]) for k in range(len(self.fields))]
         # rest[k]: length of the legs after the one leading to points[k + 1]
         self.rest = np.r_[np.cumsum(legs[::-1])[::-1][1:], 0.0]
 
