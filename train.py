@@ -59,7 +59,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--out", help="run directory (default: runs/TASK-seedSEED)")
     ap.add_argument("--resume", action="store_true", help="continue from the run directory's last checkpoint")
     ap.add_argument("--hyperparams", type=Path, default=HYPERPARAMS)
-    ap.add_argument("--eval-episodes", type=int, default=20, help="episodes of the final evaluation")
+    ap.add_argument("--eval-episodes", type=int, default=50, help="episodes of the final evaluation")
     ap.add_argument("--eval-freq", type=int, default=20000, help="steps between periodic evaluations")
     ap.add_argument("--checkpoint-freq", type=int, default=20000, help="steps between checkpoints")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")

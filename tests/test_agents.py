@@ -62,3 +62,13 @@ def test_evaluate_cli_json(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "agents.evaluate", "--agent", "ppo", "--task", "O-A"], cwd=ROOT,
                          capture_output=True, text=True)
     assert bad.returncode == 2 and "--model" in bad.stderr
+
+
+def test_pretrained_models_evaluate_without_training(tmp_path):
+    shipped = sorted((ROOT / "agents" / "pretrained").glob("*.zip"))
+    assert shipped, "agents/pretrained/ ships no model"
+    task = shipped[0].stem
+    out_json = tmp_path / "p.json"
+    run("-m", "agents.evaluate", "--agent", "ppo", "--task", task, "--pretrained", "--episodes", "1", "--json", str(out_json))
+    data = json.loads(out_json.read_text())
+    assert data["agent"] == "ppo" and data["episodes"] == 1 and 0.0 <= data["success_rate"] <= 1.0

@@ -266,15 +266,16 @@ class SweeperEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,):
-            raise ValueError(f"action must have 2 entries (speed, curvature), got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
+        try:
+            a0, a1 = (float(v) for v in np.ravel(action))
+        except (TypeError, ValueError):
+            raise ValueError(f"action must have 2 entries (speed, curvature), got {action!r}") from None
+        if not (math.isfinite(a0) and math.isfinite(a1)):
             raise ValueError(f"action must be finite, got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
         st = self._state
-        speed = (a[0] + 1.0) * 0.5 * self.v0
-        curvature = a[1] * self.k_max
+        speed = (a0 + 1.0) * 0.5 * self.v0
+        curvature = a1 * self.k_max
         limit = speed_limit(1.0 / abs(float(curvature)), self.v0) if curvature != 0.0 else self.v0
         rollover = speed > limit * (1.0 + 1e-9)
         limited = False
@@ -371,13 +372,11 @@ class SweeperEnv(gym.Env):
             out = {k: np.clip(np.asarray(v, np.float32), self.observation_space[k].low, 1.0) for k, v in parts.items()}
             out["lidar"] = lidar.astype(np.float32)
             return out
+        head = [min(max(v, -1.0), 1.0) for vals in parts.values() for v in vals]  # off the square in cost mode
         flat = np.empty(self.observation_space.shape[0], np.float32)
-        i = 0
-        for v in parts.values():
-            flat[i:i + len(v)] = v
-            i += len(v)
-        flat[i:] = lidar
-        return np.clip(flat, self.observation_space.low, 1.0)
+        flat[: len(head)] = head
+        flat[len(head):] = lidar
+        return flat
 
     def _goal_features(self, forward: float, left: float) -> tuple:
         """Target in the robot frame: (forward, left, distance) / diagonal, then the bearing's cos and sin.
