@@ -105,7 +105,7 @@ class SweeperEnv(gym.Env):
         shaping: float = 1.0,
         penalty: float | None = None,
         field_spacing: float = 8.0,
-        optimal_time: str = "fastest",
+        optimal_time: str | None = None,
     ):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
@@ -113,6 +113,11 @@ class SweeperEnv(gym.Env):
             raise ValueError(f"unknown obs_mode {obs_mode!r}; use 'flat' or 'dict'")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; use one of {self.metadata['render_modes']}")
+        if task == "random":
+            # a fastest path per drawn start takes seconds: random episodes default to the cheap figures
+            start_heading = "random" if start_heading is None else start_heading
+            optimal_time = optimal_time or "shortest"
+        optimal_time = optimal_time or "fastest"
         if optimal_time not in ("fastest", "shortest"):
             raise ValueError(f"optimal_time must be 'fastest' or 'shortest', got {optimal_time!r}")
         for name, value in (("control_period", control_period), ("lidar_range", lidar_range),
