@@ -83,6 +83,8 @@ def main() -> None:
         rows.append((f"Sweeper-v0 {mode}", run_env(SweeperEnv(obs_mode=mode), n)))
     rows.append(("Sweeper-v0 flat, no shaping", run_env(SweeperEnv(shaping=0.0), n)))
     rows.append(("Sweeper-v0 flat x4 SyncVectorEnv", run_vector(lambda: SweeperEnv(), 4, n // 4)))
+    rows.append(("Sweeper-v0 dict x4 SyncVectorEnv", run_vector(lambda: SweeperEnv(obs_mode="dict"), 4, n // 4)))
+    rows.append(("Sweeper-v0 random task (exact shaping)", run_env(SweeperEnv(task="random"), n)))
     print(f"{'':36} {'steps/s':>10} {'us/step':>9} {'x bare':>7}")
     for name, rate in rows:
         print(f"{name:36} {rate:10.0f} {1e6 / rate:9.1f} {bare / rate:7.2f}")
