@@ -1,7 +1,8 @@
-"""Results table over training runs: ``python -m agents.summarize runs/*/evaluation.json``.
+"""Results table over training runs: ``python -m agents.summarize runs/*/evaluation.json [--ship]``.
 
 Prints one markdown row per task: PPO's success rate, time and length ratios (mean and spread over seeds),
-training steps and wall time, with the tracker beside it.
+training steps and wall time, with the tracker beside it. ``--ship`` copies each task's best run (highest
+success rate, then lowest time ratio) to ``agents/pretrained/TASK.zip`` with its env options in TASK.json.
 """
 
 from __future__ import annotations
@@ -16,8 +17,30 @@ import numpy as np
 ORDER = ["O-A", "O-B", "O-C", "O-A-B-C-O"]
 
 
+def ship(runs: dict) -> None:
+    import shutil
+
+    target = Path(__file__).parent / "pretrained"
+    target.mkdir(exist_ok=True)
+    for task, rs in runs.items():
+        def key(r):
+            p = next(e for e in r["evaluations"] if e["agent"] == "ppo")
+            ratio = p["time_ratio_mean"] if np.isfinite(p["time_ratio_mean"]) else np.inf
+            return (-p["success_rate"], ratio)
+
+        best = min(rs, key=key)
+        model = Path(best["model"])
+        shutil.copyfile(model, target / f"{task}.zip")
+        config = json.loads((model.parent / "config.json").read_text())
+        (target / f"{task}.json").write_text(json.dumps({"env_kwargs": config["env_kwargs"], "seed": best["seed"],
+                                                         "timesteps": best["timesteps"]}, indent=1))
+        print(f"shipped {task}: {model} (seed {best['seed']})", file=sys.stderr)
+
+
 def main(argv=None) -> int:
-    files = [Path(f) for f in (argv if argv is not None else sys.argv[1:])]
+    args = list(argv if argv is not None else sys.argv[1:])
+    do_ship = "--ship" in args
+    files = [Path(f) for f in args if f != "--ship"]
     runs = defaultdict(list)
     for f in files:
         runs[json.loads(f.read_text())["task"]].append(json.loads(f.read_text()))
@@ -43,6 +66,8 @@ def main(argv=None) -> int:
             f"{int(np.mean([r['timesteps'] for r in rs])):,} | {np.mean([r['wall_time_s'] for r in rs]) / 60:.1f} |"
             if trk else f"| {task} | {len(rs)} | {ms(succ * 100, '{:.0f}')}% | {ms(tr)} | {ms(lr)} | - | - | - | - |"
         )
+    if do_ship:
+        ship(runs)
     return 0
 
 

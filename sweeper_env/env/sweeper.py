@@ -230,8 +230,7 @@ class SweeperEnv(gym.Env):
         self._penalty = self.penalty if self.penalty is not None else self.time_limit + 1.0
         x, y = float(points[0][0]), float(points[0][1])
         self._state = {"x": x, "y": y, "heading": heading, "speed": 0.0, "curvature": 0.0, "stage": 0,
-                       "time": 0.0, "distance": 0.0, "cost": 0.0, "min_clearance": self.world.clearance(x, y),
-                       "done": False}
+                       "time": 0.0, "distance": 0.0, "cost": 0.0, "min_clearance": self.world.clearance(x, y)}
         self._dtg = self._distance_to_go(x, y, 0)
         self.trail = [(x, y)]
         obs = self._observation()
