@@ -56,7 +56,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--timesteps", type=int, help="total environment steps (default: from the YAML file)")
     ap.add_argument("--n-envs", type=int, help="parallel environments (default: from the YAML file)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", help="run directory (default: runs/TASK-seedSEED)")
+    ap.add_argument("--out", help="run directory (default: runs/TASK-seedSEED, numbered on if taken)")
     ap.add_argument("--resume", action="store_true", help="continue from the run directory's last checkpoint")
     ap.add_argument("--hyperparams", type=Path, default=HYPERPARAMS)
     ap.add_argument("--eval-episodes", type=int, default=50, help="episodes of the final evaluation")
@@ -91,6 +91,12 @@ def main(argv=None) -> int:
     normalize_reward = params.pop("normalize_reward", True)
     imitation = params.pop("imitation", {}) or {}
     out = Path(args.out or f"runs/{args.task}-seed{args.seed}")
+    if args.out is None and not args.resume:
+        # like the RL Zoo: a default run folder that is taken gets the next free number
+        k = 2
+        while (out / "config.json").exists():
+            out = Path(f"runs/{args.task}-seed{args.seed}-{k}")
+            k += 1
     ckpt_dir = out / "checkpoints"
     if args.resume:
         found = latest_checkpoint(ckpt_dir)
