@@ -46,7 +46,7 @@ def smooth_tour(
     options = [[(a, d) for d in (1.0, -1.0) for a in angles] for _ in inner]
     spacing = 2 * np.pi / ring
     best_choice = None
-    for round_ in range(zoom_rounds + 1):
+    for _ in range(zoom_rounds + 1):
         length, choice = _dp(graph, first, last, inner, options, radius)
         if not np.isfinite(length):
             if best_choice is None:
