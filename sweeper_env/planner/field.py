@@ -97,7 +97,10 @@ class GoalDistances:
         out = np.full(n, np.inf)
         todo = np.arange(n)
         clearance = self.scene.clearance
-        batch = 1  # larger batches check more segments than they save in loop overhead here
+        # One point (a step of the env): check the 6 cheapest candidates at once, usually the answer is
+        # among them. Many points: cheapest first, one by one, as more segment tests cost more than the
+        # loop overhead they save.
+        batch = min(6, cand_value.shape[1]) if n <= 4 else 1
         while len(todo):
             # check the `batch` cheapest candidates of every unresolved point at once
             vals = cand_value[todo]
