@@ -124,13 +124,13 @@ def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]],
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.tracker import path_from_dicts
+    from sweeper_env.planner.path import Path
     from sweeper_env.planner.plot import draw_scene
 
     scene, pieces = optimum_info
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_scene(ax, scene)
-    best = path_from_dicts(pieces).sample(1.0)
+    best = Path.from_dicts(pieces).sample(1.0)
     ax.plot(best[:, 0], best[:, 1], color="black", lw=2.5, alpha=0.5, label="planner: fastest")
     colours = {"ppo": "tab:orange", "tracker": "tab:blue"}
     for name, trajs in runs.items():

@@ -14,24 +14,8 @@ import math
 import numpy as np
 
 from sweeper_env.env import optimum
-from sweeper_env.planner.path import Arc, Line, Path
+from sweeper_env.planner.path import Arc, Path
 from sweeper_env.robot import speed_limit
-
-
-def path_from_dicts(pieces: list[dict]) -> Path:
-    """A :class:`Path` from the planner's JSON pieces."""
-    out = []
-    for p in pieces:
-        if p["type"] == "line":
-            out.append(Line(np.array(p["start"]), np.array(p["end"])))
-        else:
-            c = np.array(p["center"])
-            a0 = math.atan2(p["start"][1] - c[1], p["start"][0] - c[0])
-            a1 = math.atan2(p["end"][1] - c[1], p["end"][0] - c[0])
-            d = 1.0 if p["direction"] == "ccw" else -1.0
-            sweep = ((a1 - a0) * d) % (2 * math.pi)
-            out.append(Arc(c, float(p["radius"]), a0, d * sweep))
-    return Path(tuple(out))
 
 
 class Tracker:
@@ -46,7 +30,7 @@ class Tracker:
         base = env.unwrapped
         scene = dataclasses.replace(base.scene, clearance=base.scene.clearance + self.margin)
         plan = optimum.fastest(scene, base._points, base._start_heading)
-        self.path = path_from_dicts(plan["pieces"])
+        self.path = Path.from_dicts(plan["pieces"])
         self._samples = self.path.sample(0.25)
         seg = np.hypot(*np.diff(self._samples, axis=0).T)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])

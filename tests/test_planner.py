@@ -197,3 +197,12 @@ def test_tour_distance_adds_the_remaining_legs(scene, planner, lower, upper):
         assert td.at(*pts[k], stage=k) <= rest + 16.0 * np.sqrt(2) + 1e-9
         assert td.at(*pts[k], stage=k) >= sum(lower.length(a, b) for a, b in zip(pts[k:], pts[k + 1:])) - 16.0 * np.sqrt(2)
     assert td.rest[-1] == 0.0
+
+
+def test_path_json_round_trip(planner, scene):
+    from sweeper_env.planner import Path
+
+    path = planner.fastest(scene.point("O"), scene.point("A"), chains=((0, 0),))
+    back = Path.from_dicts(path.to_dicts())
+    assert abs(back.length - path.length) < 1e-9 and abs(back.duration(5) - path.duration(5)) < 1e-9
+    assert np.allclose(back.sample(1.0), path.sample(1.0), atol=1e-9)

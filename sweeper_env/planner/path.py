@@ -193,6 +193,21 @@ class Path:
     def to_dicts(self) -> list[dict]:
         return [p.to_dict() for p in self.pieces]
 
+    @classmethod
+    def from_dicts(cls, pieces: list[dict]) -> "Path":
+        """The inverse of :meth:`to_dicts` (the command line's JSON pieces)."""
+        out: list[Piece] = []
+        for p in pieces:
+            if p["type"] == "line":
+                out.append(Line(np.array(p["start"], float), np.array(p["end"], float)))
+            else:
+                c = np.array(p["center"], float)
+                a0 = math.atan2(p["start"][1] - c[1], p["start"][0] - c[0])
+                a1 = math.atan2(p["end"][1] - c[1], p["end"][0] - c[0])
+                d = 1.0 if p["direction"] == "ccw" else -1.0
+                out.append(Arc(c, float(p["radius"]), a0, d * (((a1 - a0) * d) % (2 * math.pi))))
+        return cls(tuple(out))
+
     def merged(self, tol: float = 1e-9) -> "Path":
         """The same path with consecutive arcs on one circle, and consecutive collinear lines, joined."""
         out: list[Piece] = []
