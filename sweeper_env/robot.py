@@ -31,13 +31,6 @@ def speed_limit(radius: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED
     return float(v) if v.ndim == 0 else v
 
 
-def speed_limit_for_curvature(curvature: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED):
-    """:func:`speed_limit` as a function of curvature 1/rho (zero curvature is a line)."""
-    k = np.abs(np.asarray(curvature, dtype=float))
-    with np.errstate(divide="ignore"):
-        return speed_limit(np.where(k > 0, 1.0 / np.maximum(k, 1e-300), np.inf), max_speed)
-
-
 def integrate(
     x: float, y: float, heading_rad: float, speed: float, curvature: float, duration: float
 ) -> tuple[float, float, float]:
@@ -58,18 +51,3 @@ def integrate(
     dx = s * (c * cos_h - d * sin_h)
     dy = s * (c * sin_h + d * cos_h)
     return x + dx, y + dy, heading_rad + turn
-
-
-def integrate_many(
-    x: float, y: float, heading_rad: float, speed: float, curvature: float, times: np.ndarray
-) -> np.ndarray:
-    """Poses (N, 3) at each of ``times`` (N,) seconds along one constant-(speed, curvature) motion."""
-    t = np.asarray(times, dtype=float)
-    s = speed * t
-    turn = curvature * s
-    small = np.abs(turn) < 1e-9
-    safe = np.where(small, 1.0, turn)
-    c = np.where(small, 1.0 - turn**2 / 6.0, np.sin(safe) / safe)
-    d = np.where(small, turn / 2.0 - turn**3 / 24.0, (1.0 - np.cos(safe)) / safe)
-    cos_h, sin_h = np.cos(heading_rad), np.sin(heading_rad)
-    return np.stack([x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h), heading_rad + turn], axis=1)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 from functools import lru_cache
 from pathlib import Path as FilePath
@@ -96,7 +95,3 @@ def shortest(scene: Scene, points, heading: float | None):
     """The shortest path (or smooth tour) through ``points`` from ``heading`` (a :class:`Path`)."""
     pts, h = _rounded(points, heading)
     return _shortest_cached(scene, pts, h)
-
-
-def wrap(angle: float) -> float:
-    return math.remainder(angle, 2 * math.pi)

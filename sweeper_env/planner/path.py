@@ -111,9 +111,6 @@ class Path:
         """A path from ``pieces``, dropping those shorter than ``min_length``."""
         return cls(tuple(p for p in pieces if p.length > min_length))
 
-    def __add__(self, other: "Path") -> "Path":
-        return Path(self.pieces + other.pieces)
-
     @property
     def length(self) -> float:
         return float(sum(p.length for p in self.pieces))
