@@ -1,21 +1,33 @@
-"""Planner speed and accuracy figures: ``python benchmarks/planner.py [--skip-fastest-tour]``.
+"""Planner speed and accuracy figures: ``python benchmarks/planner.py [--queries N] [--spacing H]``.
 
-Prints the graph build time, one shortest query, one start-heading query, the smooth tour, fastest O-A and
-the fastest tour, and distance-to-go throughput with the grid field's measured error.
+Prints, beside the figures of the planner before the any-query rewrite (commit 5043b48, measured on this
+machine), the graph build, shortest and start-heading queries, the smooth tour, the fastest paths of the
+paper's tasks and the tour with their times, fastest paths on seeded random queries (with and without a
+start heading), the README table from a cold start, and distance-to-go throughput with the grid field's
+measured error. Nothing here reads the optimum cache.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
+import subprocess
+import sys
 import time
 
 import numpy as np
 
-from sweeper_env.planner import Planner
+from sweeper_env.planner import Planner, PlanningError
 from sweeper_env.planner.graph import TangentGraph
 from sweeper_env.scene import default_scene
+
+#: Figures of the planner before the rewrite (commit 5043b48, this machine), printed for comparison.
+BEFORE = {
+    "fastest O-A": "0.685 s", "fastest O-B": "~25 s", "fastest O-C": "~25 s", "fastest tour": "48.9 s",
+    "random median": "14 s", "random max": "87 s", "random errors": "3 of 20", "table": "226 s",
+}
 
 
 def timed(fn, repeat: int = 1):
@@ -27,42 +39,83 @@ def timed(fn, repeat: int = 1):
     return statistics.median(times), out
 
 
+def random_queries(scene, n: int, seed: int = 0):
+    """``n`` seeded (start, goal, heading) triples: legal points, every other one with a random heading."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        a, b = rng.uniform(scene.bounds[:2], scene.bounds[2:], (2, 2))
+        if scene.clearance_at(np.array([a, b])).min() < scene.clearance or np.hypot(*(a - b)) < 1e-6:
+            continue
+        out.append((a, b, None if len(out) % 2 == 0 else float(rng.uniform(-math.pi, math.pi))))
+    return out
+
+
+def row(name: str, value: str, before: str = "") -> None:
+    print(f"{name:<34} {value:>26}   {before}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--skip-fastest-tour", action="store_true", help="skip the minute-long fastest tour")
+    ap.add_argument("--queries", type=int, default=200, help="seeded random fastest-path queries")
     ap.add_argument("--spacing", type=float, default=4.0, help="distance-field grid spacing")
     args = ap.parse_args()
     scene = default_scene()
     o, a, b, c = (scene.point(k) for k in "OABC")
+    print(f"{'':<34} {'now':>26}   before (5043b48)")
     build, _ = timed(lambda: TangentGraph(scene), 5)
-    print(f"scene graph build            {build * 1e3:9.2f} ms")
+    row("scene graph build", f"{build * 1e3:.2f} ms")
     planner = Planner(scene)
     t, p = timed(lambda: planner.shortest(o, c), 50)
-    print(f"shortest query O-C           {t * 1e3:9.2f} ms   (length {p.length:.2f})")
+    row("shortest query O-C", f"{t * 1e3:.2f} ms ({p.length:.2f})")
     t, p = timed(lambda: planner.shortest(o + 20, a, heading_rad=math.radians(90)), 50)
-    print(f"start-heading query          {t * 1e3:9.2f} ms   (length {p.length:.2f})")
+    row("start-heading query", f"{t * 1e3:.2f} ms ({p.length:.2f})")
     t, p = timed(lambda: planner.tour([o, a, b, c, o]), 3)
-    print(f"smooth tour O-A-B-C-O        {t:9.3f} s    (length {p.length:.2f})")
-    t, p = timed(lambda: planner.fastest(o, a))
-    print(f"fastest O-A                  {t:9.3f} s    (time {p.duration(scene.max_speed):.4f} s)")
-    if not args.skip_fastest_tour:
-        t, p = timed(lambda: planner.fastest_tour([o, a, b, c, o]))
-        print(f"fastest tour O-A-B-C-O       {t:9.3f} s    (time {p.duration(scene.max_speed):.4f} s)")
+    row("smooth tour O-A-B-C-O", f"{t:.3f} s ({p.length:.2f})")
+    for name, goal in (("O-A", a), ("O-B", b), ("O-C", c)):
+        t, p = timed(lambda: planner.fastest(o, goal), 3)
+        row(f"fastest {name}", f"{t * 1e3:.1f} ms ({p.duration(scene.max_speed):.4f} s)", BEFORE[f"fastest {name}"])
+    t, p = timed(lambda: planner.fastest_tour([o, a, b, c, o]), 3)
+    row("fastest tour O-A-B-C-O", f"{t:.3f} s ({p.duration(scene.max_speed):.4f} s)", BEFORE["fastest tour"])
+
+    queries = random_queries(scene, args.queries)
+    times, errors = {False: [], True: []}, 0
+    for start, goal, heading in queries:
+        t0 = time.perf_counter()
+        try:
+            planner.fastest(start, goal, heading)
+        except PlanningError:
+            errors += 1  # no legal path leaves that heading (facing a wall or a margin up close)
+        times[heading is not None].append(time.perf_counter() - t0)
+    every = np.array(times[False] + times[True]) * 1e3
+    row(f"fastest, {len(queries)} random queries", f"median {np.median(every):.1f} ms", BEFORE["random median"])
+    row("", f"p90 {np.percentile(every, 90):.1f} ms")
+    row("", f"worst {every.max():.1f} ms", BEFORE["random max"])
+    for with_heading in (False, True):
+        ms = np.array(times[with_heading]) * 1e3
+        row(f"  {'with' if with_heading else 'without'} a start heading", f"median {np.median(ms):.1f}, worst {ms.max():.1f} ms")
+    row("  no legal path (PlanningError)", f"{errors} of {len(queries)}", BEFORE["random errors"] + " raised a crash")
+
+    env = {**os.environ, "SWEEPER_ENV_CACHE": ""}
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "sweeper_env.planner"], check=True, capture_output=True, env=env)
+    row("README table, cold process", f"{time.perf_counter() - t0:.2f} s", BEFORE["table"])
+
     t, exact = timed(lambda: planner.goal_distances(c))
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 800, (20000, 2))
     pts = pts[scene.clearance_at(pts) >= scene.clearance][:5000]
     t_exact, ref = timed(lambda: exact(pts))
-    print(f"exact distance-to-go         {t_exact / len(pts) * 1e6:9.2f} us/point (vectorised, {len(pts)} points)")
+    row("exact distance-to-go", f"{t_exact / len(pts) * 1e6:.2f} us/point")
     t, field = timed(lambda: planner.distance_field(c, spacing=args.spacing))
-    print(f"distance field build         {t:9.3f} s    (spacing {args.spacing:g})")
+    row(f"distance field build (h={args.spacing:g})", f"{t:.3f} s")
     many = rng.uniform(0, 800, (1_000_000, 2))
     t, _ = timed(lambda: field(many), 3)
-    print(f"field throughput             {1e-6 / t * 1e6:9.2f} M points/s")
+    row("field throughput", f"{1e-6 / t * 1e6:.2f} M points/s")
     t, _ = timed(lambda: [field.at(x, y) for x, y in pts[:2000]], 3)
-    print(f"field, one point             {t / 2000 * 1e6:9.2f} us")
+    row("field, one point", f"{t / 2000 * 1e6:.2f} us")
     err = np.abs(field(pts) - ref)[np.isfinite(ref)]
-    print(f"field error (legal points)   max {err.max():.3f}  p99 {np.percentile(err, 99):.3f}  mean {err.mean():.4f}")
+    row("field error (legal points)", f"max {err.max():.3f} p99 {np.percentile(err, 99):.3f}")
 
 
 if __name__ == "__main__":

@@ -31,6 +31,17 @@ def speed_limit(radius: float | np.ndarray, max_speed: float = DEFAULT_MAX_SPEED
     return float(v) if v.ndim == 0 else v
 
 
+def seconds_per_unit(radius: np.ndarray, max_speed: float = DEFAULT_MAX_SPEED) -> tuple[np.ndarray, np.ndarray]:
+    """Time per unit of arc length at the legal top speed on ``radius``, 1 / v(rho), and its derivative in rho.
+
+    The fastest-path optimiser's objective is sum(rho * theta / v(rho)); this gives it in closed form.
+    """
+    r = np.asarray(radius, dtype=float)
+    with np.errstate(over="ignore"):
+        e = np.exp(ROLLOVER_OFFSET - ROLLOVER_GAIN * r * r)
+    return (1.0 + e) / max_speed, -2.0 * ROLLOVER_GAIN * r * e / max_speed
+
+
 def integrate(
     x: float, y: float, heading_rad: float, speed: float, curvature: float, duration: float
 ) -> tuple[float, float, float]:

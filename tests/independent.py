@@ -5,6 +5,8 @@ Nothing here imports the planner's geometry; it works from the scene's raw obsta
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import shapely
 from scipy.sparse import csr_matrix
@@ -119,3 +121,29 @@ class VisibilityBound:
         np.fill_diagonal(full, np.inf)
         full[~np.isfinite(full)] = 0  # csr: a zero entry is no edge here (no two distinct points coincide)
         return float(dijkstra(csr_matrix(full), directed=True, indices=n)[n + 1])
+
+
+def assert_legal(scene, path, start, goal, heading=None):
+    pts = path.sample(0.25)
+    assert np.allclose(pts[0], start, atol=1e-9) and np.allclose(pts[-1], goal, atol=1e-9)
+    assert min_distance(scene, pts) >= scene.clearance - 1e-6
+    # tangent-continuous with every turn of radius >= 10: curvature of the dense polyline <= 1/10
+    # (chords of a circle overestimate its curvature by (d/2)/sin(d/2), 3e-5 at this spacing)
+    assert max_curvature(pts) <= 1 / scene.min_turn_radius * (1 + 1e-4)
+    x0, y0, x1, y1 = scene.bounds
+    assert pts[:, 0].min() >= x0 - 1e-9 and pts[:, 1].min() >= y0 - 1e-9
+    assert pts[:, 0].max() <= x1 + 1e-9 and pts[:, 1].max() <= y1 + 1e-9
+    if heading is not None:
+        d = pts[1] - pts[0]
+        assert abs(math.remainder(math.atan2(d[1], d[0]) - heading, 2 * math.pi)) < 0.02
+
+
+def legal_time(path, v0=5.0):
+    """Driving time computed here from the pieces' geometry and the problem's speed law."""
+    t = 0.0
+    for p in path.pieces:
+        if hasattr(p, "radius"):
+            t += p.radius * abs(p.sweep) * (1 + math.exp(10 - 0.1 * p.radius**2)) / v0
+        else:
+            t += np.hypot(*(p.end - p.start)) / v0
+    return t

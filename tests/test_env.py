@@ -184,7 +184,7 @@ def test_integrator_ends_where_the_planners_pieces_end():
 
     planner = Planner()
     s = planner.scene
-    paths = [planner.shortest(s.point("O"), s.point("B")), planner.fastest(s.point("O"), s.point("A"), chains=((0, 0),))]
+    paths = [planner.shortest(s.point("O"), s.point("B")), planner.fastest(s.point("O"), s.point("A"), arcs_per_turn=1)]
     for path in paths:
         for piece in path.pieces:
             h = piece.start_heading()

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from independent import VisibilityBound, max_curvature, min_distance
+from independent import VisibilityBound, assert_legal, legal_time
 from sweeper_env.planner import PlanningError
 from sweeper_env.scene import SceneError
 
@@ -25,32 +25,6 @@ def lower(scene):
 @pytest.fixture(scope="module")
 def upper(scene):
     return VisibilityBound(scene, outer=True)
-
-
-def assert_legal(scene, path, start, goal, heading=None):
-    pts = path.sample(0.25)
-    assert np.allclose(pts[0], start, atol=1e-9) and np.allclose(pts[-1], goal, atol=1e-9)
-    assert min_distance(scene, pts) >= scene.clearance - TOL
-    # tangent-continuous with every turn of radius >= 10: curvature of the dense polyline <= 1/10
-    # (chords of a circle overestimate its curvature by (d/2)/sin(d/2), 3e-5 at this spacing)
-    assert max_curvature(pts) <= 1 / scene.min_turn_radius * (1 + 1e-4)
-    x0, y0, x1, y1 = scene.bounds
-    assert pts[:, 0].min() >= x0 - 1e-9 and pts[:, 1].min() >= y0 - 1e-9
-    assert pts[:, 0].max() <= x1 + 1e-9 and pts[:, 1].max() <= y1 + 1e-9
-    if heading is not None:
-        d = pts[1] - pts[0]
-        assert abs(math.remainder(math.atan2(d[1], d[0]) - heading, 2 * math.pi)) < 0.02
-
-
-def legal_time(path, v0=5.0):
-    """Driving time computed here from the pieces' geometry and the problem's speed law."""
-    t = 0.0
-    for p in path.pieces:
-        if hasattr(p, "radius"):
-            t += p.radius * abs(p.sweep) * (1 + math.exp(10 - 0.1 * p.radius**2)) / v0
-        else:
-            t += np.hypot(*(p.end - p.start)) / v0
-    return t
 
 
 @pytest.mark.parametrize("goal", ["A", "B", "C"])
@@ -125,7 +99,7 @@ def test_fastest_o_a_beats_the_quoted_time_legally(scene, planner):
 def test_fastest_with_heading_is_legal(scene, planner):
     o, a = scene.point("O") + np.array([20.0, 20.0]), scene.point("A")
     h = math.radians(90)
-    path = planner.fastest(o, a, heading_rad=h, chains=((0, 0),))
+    path = planner.fastest(o, a, heading_rad=h, arcs_per_turn=1)
     assert_legal(scene, path, o, a, heading=h)
     assert legal_time(path) <= legal_time(planner.shortest(o, a, heading_rad=h)) + 1e-9
 
@@ -202,7 +176,7 @@ def test_tour_distance_adds_the_remaining_legs(scene, planner, lower, upper):
 def test_path_json_round_trip(planner, scene):
     from sweeper_env.planner import Path
 
-    path = planner.fastest(scene.point("O"), scene.point("A"), chains=((0, 0),))
+    path = planner.fastest(scene.point("O"), scene.point("A"), arcs_per_turn=1)
     back = Path.from_dicts(path.to_dicts())
     assert abs(back.length - path.length) < 1e-9 and abs(back.duration(5) - path.duration(5)) < 1e-9
     assert np.allclose(back.sample(1.0), path.sample(1.0), atol=1e-9)

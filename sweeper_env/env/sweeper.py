@@ -114,9 +114,7 @@ class SweeperEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; use one of {self.metadata['render_modes']}")
         if task == "random":
-            # a fastest path per drawn start takes seconds: random episodes default to the cheap figures
             start_heading = "random" if start_heading is None else start_heading
-            optimal_time = optimal_time or "shortest"
         optimal_time = optimal_time or "fastest"
         if optimal_time not in ("fastest", "shortest"):
             raise ValueError(f"optimal_time must be 'fastest' or 'shortest', got {optimal_time!r}")
@@ -202,7 +200,7 @@ class SweeperEnv(gym.Env):
         heading = options.get("heading", self.start_heading)
         self._optimum_heading = heading  # None: the fastest path's own heading, whose optimum is that path
         if heading == "random":
-            heading = self._random_heading(points[0])
+            heading = self._random_heading(points)
         elif heading is None:
             heading = float(optimum.fastest(self.scene, points, None)["start_heading"])
         if self._optimum_heading is not None:
@@ -218,10 +216,8 @@ class SweeperEnv(gym.Env):
             self._distance = TourDistance(self.planner.graph, points, spacing=None)  # exact: no grid to build
         try:
             shortest = optimum.shortest(self.scene, points, heading)
-        except PlanningError:
-            # No legal path leaves this heading (say, facing a wall up close): the episode can only fail,
-            # and its limits come from the heading-free optimum.
-            shortest = optimum.shortest(self.scene, points, None)
+        except PlanningError as exc:
+            raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
         self._optimal_length = shortest.length
         self._shortest_time = shortest.duration(self.v0)
         self._points = points
@@ -253,14 +249,20 @@ class SweeperEnv(gym.Env):
             pts.append(p)
         return pts
 
-    def _random_heading(self, start: np.ndarray) -> float:
-        """A heading drawn uniformly among those whose first 10 units straight ahead stay legal."""
-        for _ in range(1000):
+    def _random_heading(self, points: list[np.ndarray]) -> float:
+        """A heading drawn uniformly among those from which a legal path reaches the targets."""
+        start = points[0]
+        for _ in range(200):
             h = float(self.np_random.uniform(-math.pi, math.pi))
             end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
-            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.scene.clearance:
-                return h
-        raise SceneError(f"no legal heading from start {tuple(start)}")
+            if not (self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.scene.clearance):
+                continue  # cheap rejection first: the first 10 units straight ahead must be legal
+            try:
+                optimum.shortest(self.scene, points, h)
+            except PlanningError:
+                continue
+            return h
+        raise SceneError(f"no heading from start {tuple(start)} has a legal path to the targets (200 draws)")
 
     def _distance_to_go(self, x: float, y: float, stage: int) -> float:
         return self._distance.at(x, y, stage)

@@ -63,7 +63,7 @@ def format_table(plans: list[Plan], scene) -> str:
     lines = [f"{'task':<11} {'kind':<9} {'length':>10} {'time (s)':>10} {'clearance':>10} {'arcs':>5}"]
     for p in plans:
         lines.append(
-            f"{p.task:<11} {p.kind:<9} {p.length:>10.2f} {p.time:>10.2f} {p.path.clearance(scene):>10.4f} {len(p.path.arcs):>5}"
+            f"{p.task:<11} {p.kind:<9} {p.length:>10.2f} {p.time:>10.4f} {p.path.clearance(scene):>10.4f} {len(p.path.arcs):>5}"
         )
     for p in plans:
         lines.append("")

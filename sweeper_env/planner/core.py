@@ -8,7 +8,7 @@ from typing import Sequence
 
 import numpy as np
 
-from sweeper_env.planner.fastest import fastest_from_shortest
+from sweeper_env.planner.fastest import fastest_path, optimise_route, turns_from_path
 from sweeper_env.planner.field import DistanceField, GoalDistances, TourDistance
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
@@ -60,8 +60,17 @@ class Planner:
         first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
         length, path = self.graph.shortest(first, point_terminal(g))
         if path is None:
-            raise PlanningError(f"no legal path from {tuple(s)} to {tuple(g)}")
+            raise PlanningError(self._no_path(s, g, heading_rad))
         return path
+
+    def _no_path(self, s, g, heading_rad) -> str:
+        where = f"from ({s[0]:g}, {s[1]:g}) to ({g[0]:g}, {g[1]:g})"
+        if heading_rad is not None:
+            free = self.graph.shortest(point_terminal(s), point_terminal(g))[1]
+            if free is not None:
+                return (f"no legal path {where} leaves heading {heading_rad:g} rad: both turning circles of "
+                        f"radius {self.scene.min_turn_radius:g} there cut an obstacle's margin or a wall")
+        return f"no legal path {where}: the goal is cut off by obstacles' margins"
 
     def tour(self, points: Sequence, heading_rad: float | None = None) -> Path:
         """Shortest smooth path through ``points`` in order (tangent-continuous at every waypoint)."""
@@ -75,18 +84,29 @@ class Planner:
         """Shortest legs joined with corners at the waypoints: a lower bound for any smooth tour."""
         return concatenate([self.shortest(a, b) for a, b in zip(points, points[1:])])
 
-    def fastest(self, start, goal, heading_rad: float | None = None, **options) -> Path:
-        """Minimum-time legal path (turn radius traded for speed under the rollover law)."""
-        shortest = self.shortest(start, goal, heading_rad)
-        return fastest_from_shortest(self.scene, shortest, heading_rad, **options)
+    def fastest(self, start, goal, heading_rad: float | None = None, arcs_per_turn: int = 3) -> Path:
+        """Minimum-time legal path: turning radius traded for speed under the rollover law, over routes.
 
-    def fastest_tour(self, points: Sequence, heading_rad: float | None = None, **options) -> Path:
-        """Minimum-time smooth tour through ``points`` in order."""
+        Every turn becomes a chain of ``arcs_per_turn`` tangent arcs (1 for single arcs). Routes other than
+        the shortest are tried while they could still be faster.
+        """
+        s, g = self._point(start, "start"), self._point(goal, "goal")
+        if np.hypot(*(g - s)) < 1e-9:
+            raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
+        path = fastest_path(self.graph, s, g, heading_rad, arcs_per_turn)
+        if path is None:
+            raise PlanningError(self._no_path(s, g, heading_rad))
+        return path
+
+    def fastest_tour(self, points: Sequence, heading_rad: float | None = None, arcs_per_turn: int = 3) -> Path:
+        """Minimum-time smooth tour through ``points`` in order, along the smooth tour's route."""
         tour = self.tour(points, heading_rad)
-        inner = [np.asarray(p, float) for p in points[1:-1]]
-        # A tour has many turns; single arcs per turn keep the optimisation to about a minute.
-        options.setdefault("chains", ((0, 0),))
-        return fastest_from_shortest(self.scene, tour, heading_rad, waypoints=inner, **options)
+        pts = [np.asarray(p, float) for p in points]
+        turns = turns_from_path(tour, self.graph, heading_rad, waypoints=pts[1:-1])
+        path = optimise_route(self.scene, pts[0], pts[-1], turns, heading_rad, arcs_per_turn, waypoints=pts[1:-1])
+        if path is None or path.duration(self.scene.max_speed) >= tour.duration(self.scene.max_speed):
+            return tour
+        return path.merged()
 
     def goal_distances(self, goal) -> GoalDistances:
         """Exact, vectorised distance-to-go to ``goal`` (heading free)."""

@@ -1,287 +1,180 @@
-"""Minimum-time paths: trade turning radius for speed under the rollover law, keeping the clearance.
+"""Minimum-time paths: every turn of a route becomes a chain of tangent arcs that trades radius for speed.
 
-Starting from a shortest path (its sequence of turns), every turn becomes a chain of tangent arcs whose
-centres and radii are free; lines are the tangents between consecutive turns. The total time
-sum(line / v0) + sum(rho * angle / v(rho)) is minimised by SLSQP with the exact clearance of every piece
-to every nearby obstacle as inequality constraints, and the result is checked exactly before it is used.
+:mod:`sweeper_env.planner.route` gives a route's time in closed form with its gradient; SLSQP minimises it
+with every sweep >= 0 and every tangent existing. Clearance to the other obstacles and the walls is then
+checked exactly, and only a broken rule becomes a constraint for another round. Routes other than the
+shortest path's are tried in order of length while their length / v0 (a lower bound on any path along
+them) is below the best time found.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
 
 from sweeper_env import geometry
 from sweeper_env.planner.path import Arc, Line, Path
-from sweeper_env.robot import speed_limit
+from sweeper_env.planner.route import MARGIN, TWO_PI, RouteModel, Turn
 from sweeper_env.scene import Scene
 
-TWO_PI = 2 * math.pi
-#: Safety margin (units) the optimiser keeps beyond the clearance, so round-off cannot break it.
-MARGIN = 1e-7
-#: Obstacles farther than this from a piece of the initial path are left out of its constraints.
-NEAR = 60.0
+
+# -- solving -----------------------------------------------------------------------------------------------
 
 
-@dataclass
-class _Turn:
-    kind: str  # "free" (an obstacle corner), "start" (tangent to the start heading), "waypoint" (through a point)
-    direction: float
-    center: np.ndarray
-    radius: float
-    entry: float  # angle on the circle where the initial path arrives
-    exit: float
-    anchor: np.ndarray | None = None
-    heading: float | None = None
-    n_before: int = 0
-    n_after: int = 0
+def _solve(chain: RouteModel, x0: np.ndarray, extra: list, scale: np.ndarray, maxiter: int = 300):
+    """SLSQP from ``x0`` in scaled variables: minimum time, sweeps >= 0, tangents exist, plus ``extra``."""
+    if chain.n_params == 0:  # every turn is fixed (full speed already): nothing to optimise
+        return x0
+
+    def fun(y):
+        e = chain.evaluate(y * scale)
+        return e["time"], e["grad"] * scale
+
+    cons = [{"type": "ineq", "fun": lambda y: chain.evaluate(y * scale)["cons"],
+             "jac": lambda y: chain.evaluate(y * scale)["cons_jac"] * scale}]
+    for c in extra:
+        cons.append({"type": "ineq", "fun": lambda y, c=c: c.value(y * scale),
+                     "jac": lambda y, c=c: c.gradient(y * scale) * scale})
+    bounds = [(None if lo is None else lo / s, None if hi is None else hi / s) for (lo, hi), s in zip(chain.bounds, scale)]
+    res = minimize(fun, x0 / scale, jac=True, method="SLSQP", bounds=bounds, constraints=cons,
+                   options={"maxiter": maxiter, "ftol": 1e-9})
+    return res.x * scale
 
 
-class _Problem:
-    def __init__(self, scene: Scene, start, goal, turns: list[_Turn], rmax: float):
-        self.scene = scene
-        self.start = np.asarray(start, float)
-        self.goal = np.asarray(goal, float)
-        self.turns = turns
-        self.rmin = scene.min_turn_radius
-        self.rmax = rmax
-        self.v0 = scene.max_speed
-        x0, lo, hi = [], [], []
-        for t in turns:
-            sweep = _sweep(t.entry, t.exit, t.direction)
-            if t.kind == "free":
-                x0 += [t.center[0], t.center[1], t.radius]
-                lo += [t.center[0] - 200, t.center[1] - 200, self.rmin]
-                hi += [t.center[0] + 200, t.center[1] + 200, rmax]
-            elif t.kind == "start":
-                x0 += [t.radius]
-                lo += [self.rmin]
-                hi += [rmax]
-            else:
-                phi = math.atan2(*(t.center - t.anchor)[::-1])
-                x0 += [phi, t.radius]
-                lo += [phi - TWO_PI, self.rmin]
-                hi += [phi + TWO_PI, rmax]
-            # chained circles split the initial arc evenly; a waypoint stays on the anchor circle
-            w = _sweep(t.entry, _angle(t.anchor, t.center), t.direction) if t.kind == "waypoint" else sweep / 2
-            for k in range(t.n_before):
-                beta = t.entry + t.direction * w * (k + 1) / (t.n_before + 1)
-                x0 += [beta, t.radius]
-                lo += [beta - TWO_PI, self.rmin]
-                hi += [beta + TWO_PI, rmax]
-            for k in range(t.n_after):
-                beta = t.entry + t.direction * (w + (sweep - w) * (k + 1) / (t.n_after + 1))
-                x0 += [beta, t.radius]
-                lo += [beta - TWO_PI, self.rmin]
-                hi += [beta + TWO_PI, rmax]
-        self.x0 = np.array(x0, float)
-        self.bounds = list(zip(lo, hi))
-        self.ref = None
-        self._memo = None
-        self.margin = MARGIN
-        geo = self.geometry(self.x0)
-        if geo is None:
-            raise ValueError("initial path is not a valid chain of tangent arcs")
-        self.ref = geo["raw_sweeps"]
-        pieces = self.pieces(self.x0)
-        self.near = self._near_mask(pieces)
+class _Keep:
+    """A violated rule made a constraint: a piece's clearance to one obstacle, or its distance to one wall.
 
-    def decode(self, x):
-        """Per turn: list of (centre, radius) in travel order, the switch angles, anchor info."""
-        out, i = [], 0
-        for t in self.turns:
-            if t.kind == "free":
-                center, radius = np.array([x[i], x[i + 1]]), x[i + 2]
-                i += 3
-            elif t.kind == "start":
-                radius = x[i]
-                center = self.start + t.direction * radius * geometry.unit(t.heading + math.pi / 2)
-                i += 1
-            else:
-                radius = x[i + 1]
-                center = t.anchor + radius * geometry.unit(x[i])
-                i += 2
-            before = _chain(center, radius, x[i:i + 2 * t.n_before])
-            i += 2 * t.n_before
-            after = _chain(center, radius, x[i:i + 2 * t.n_after])
-            i += 2 * t.n_after
-            # travel order: before-chain (outermost first), anchor, after-chain
-            circles = [(c_, r_) for _, c_, r_ in reversed(before)] + [(center, radius)] + [(c_, r_) for _, c_, r_ in after]
-            switches = [b for b, _, _ in reversed(before)] + [b for b, _, _ in after]
-            out.append((circles, switches, len(before)))
-        return out
-
-    def geometry(self, x):
-        turns = self.decode(x)
-        lines = []
-        entries, exits = [], []
-        prev_c, prev_r, prev_d = self.start, 0.0, 1.0
-        for t, (circles, _, _) in zip(self.turns, turns):
-            c, r = circles[0]
-            if t.kind == "start":
-                entries.append(_angle(self.start, c))
-            else:
-                p, q, _, ok = _bitangent(prev_c, prev_r, prev_d, c, r, t.direction)
-                if not ok:
-                    return None
-                lines.append((p, q))
-                entries.append(_angle(q, c))
-            prev_c, prev_r, prev_d = circles[-1][0], circles[-1][1], t.direction
-            exits.append(None)
-        p, q, _, ok = _bitangent(prev_c, prev_r, prev_d, self.goal, 0.0, 1.0)
-        if not ok:
-            return None
-        lines.append((p, q))
-        # exit angles: where each turn's outgoing line leaves its last circle
-        line_iter = 0 if self.turns and self.turns[0].kind == "start" else 1
-        for j, (circles, _, _) in enumerate(turns):
-            exits[j] = _angle(lines[line_iter + j][0], circles[-1][0])
-        arcs, raw = [], []
-        for t, (circles, switches, n_before), a_in, a_out in zip(self.turns, turns, entries, exits):
-            marks = [a_in] + switches + [a_out]
-            for k, (c, r) in enumerate(circles):
-                raw.append(_sweep(marks[k], marks[k + 1], t.direction))
-                arcs.append((c, r, marks[k], t.direction, k == n_before))
-            if t.kind == "waypoint":
-                c, r = circles[n_before]
-                w = _angle(t.anchor, c)
-                raw.append(_sweep(marks[n_before], w, t.direction))
-                raw.append(_sweep(w, marks[n_before + 1], t.direction))
-        return {"lines": lines, "arcs": arcs, "raw_sweeps": np.array(raw)}
-
-    def sweeps(self, geo):
-        raw = geo["raw_sweeps"]
-        if self.ref is None:
-            return raw
-        return self.ref + np.mod(raw - self.ref + math.pi, TWO_PI) - math.pi
-
-    def pieces(self, x):
-        geo = self.geometry(x)
-        if geo is None:
-            return None
-        sw = self.sweeps(geo)
-        out: list = []
-        arc_i = 0
-        sweep_i = 0
-        line_i = 0
-        if not (self.turns and self.turns[0].kind == "start"):
-            out.append(Line(*geo["lines"][0]))
-            line_i = 1
-        for t in self.turns:
-            m = 1 + t.n_before + t.n_after
-            for _ in range(m):
-                c, r, a0, d, _ = geo["arcs"][arc_i]
-                out.append(Arc(np.asarray(c), float(r), float(a0), float(d * sw[sweep_i])))
-                arc_i += 1
-                sweep_i += 1
-            if t.kind == "waypoint":
-                sweep_i += 2
-            out.append(Line(*geo["lines"][line_i]))
-            line_i += 1
-        return out
-
-    def _near_mask(self, pieces):
-        return _all_distances(self.scene, pieces) < NEAR
-
-    def evaluate(self, x):
-        """(time, constraint values >= 0), memoised on ``x`` since SLSQP asks for both at each point."""
-        key = x.tobytes()
-        if self._memo is not None and self._memo[0] == key:
-            return self._memo[1]
-        geo = self.geometry(x)
-        if geo is None:
-            out = (1e9, -np.ones(self.n_constraints))
-        else:
-            pieces = self.pieces(x)
-            time = 0.0
-            for p in pieces:
-                if isinstance(p, Line):
-                    time += p.length / self.v0
-                else:
-                    time += p.radius * abs(p.sweep) / float(speed_limit(p.radius, self.v0))
-            x0, y0, x1, y1 = self.scene.bounds
-            ext = np.array([np.r_[_extent(p)] for p in pieces])  # (P, 4): xmin, ymin, xmax, ymax
-            walls = np.stack([ext[:, 0] - x0, ext[:, 1] - y0, x1 - ext[:, 2], y1 - ext[:, 3]], axis=1)
-            clear = _all_distances(self.scene, pieces)[self.near] - (self.scene.clearance + self.margin)
-            out = (time, np.concatenate([self.sweeps(geo), clear, walls.ravel()]))
-        self._memo = (key, out)
-        return out
-
-    def objective(self, x):
-        return self.evaluate(x)[0]
-
-    def constraints(self, x):
-        return self.evaluate(x)[1]
-
-    def solve(self, maxiter: int = 200, attempts: int = 3) -> Path | None:
-        """Optimise from ``x0``; if SLSQP stops slightly infeasible, widen the margin and go on from there."""
-        self._memo = None
-        self.margin = MARGIN
-        self.n_constraints = len(self.constraints(self.x0))
-        x = self.x0
-        for _ in range(attempts):
-            res = minimize(
-                self.objective, x, method="SLSQP", bounds=self.bounds,
-                constraints=[{"type": "ineq", "fun": self.constraints}],
-                options={"maxiter": maxiter, "ftol": 1e-10},
-            )
-            x = res.x
-            pieces = self.pieces(x)
-            if pieces is None:
-                return None
-            path = Path.of(pieces, min_length=1e-12)
-            violation = self.scene.clearance - path.clearance(self.scene)
-            if violation <= 0 and is_legal(self.scene, path):
-                return path
-            self.margin = max(self.margin, 0.0) + 10 * max(violation, 1e-7)
-            self._memo = None
-        return None
-
-
-def _chain(center, radius, params) -> list:
-    """Circles chained from (centre, radius), each internally tangent to the previous one.
-
-    ``params`` holds (switch angle, radius) pairs; returns [(switch angle, centre, radius)], nearest first.
+    The value is exact; the gradient follows the envelope theorem: the closest point of the piece moves with
+    the variables, the obstacle's closest point and the fraction along the piece are held.
     """
-    out, c, r = [], center, radius
-    for beta, rho in zip(params[0::2], params[1::2]):
-        c = c + (r - rho) * geometry.unit(beta)
-        r = rho
-        out.append((beta, c, r))
-    return out
+
+    def __init__(self, chain: RouteModel, tag, target: int):
+        self.chain, self.tag, self.target = chain, tag, target
+        self.scene = chain.scene
+        self.n_obstacles = len(self.scene.obstacles)
+
+    def _piece(self, x):
+        for piece, tag in self.chain.pieces(x):
+            if tag == self.tag:
+                return piece
+        raise KeyError(self.tag)
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        piece = self._piece(x)
+        if self.target >= self.n_obstacles:
+            return np.array([_wall_slack(piece, self.scene.bounds, self.target - self.n_obstacles)[0]])
+        t, near = _closest_on_piece(piece, self.scene, self.target)
+        p = piece.point_at(np.array([t * piece.length]))[0]
+        d = math.hypot(*(p - near))
+        if not hasattr(self.scene.obstacles[self.target], "vertices"):
+            d = math.hypot(*(p - self.scene.obstacles[self.target].center)) - self.scene.obstacles[self.target].radius
+        return np.array([d - self.scene.clearance - MARGIN])
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        piece = self._piece(x)
+        if self.target >= self.n_obstacles:
+            side = self.target - self.n_obstacles
+            _, t = _wall_slack(piece, self.scene.bounds, side)
+            _, J = self.chain.point_jacobian(x, self.tag, t)
+            axis, sign = side % 2, (1.0 if side < 2 else -1.0)  # walls: xmin, ymin (>=), xmax, ymax (<=)
+            return (sign * J[axis])[None]
+        t, near = _closest_on_piece(piece, self.scene, self.target)
+        p, J = self.chain.point_jacobian(x, self.tag, t)
+        n = p - near
+        length = math.hypot(*n)
+        if length == 0.0:
+            return np.zeros((1, self.chain.n_params))
+        return ((n / length) @ J)[None]
 
 
-def _bitangent(c1, r1, d1, c2, r2, d2):
-    """Scalar :func:`geometry.bitangents` (the optimiser calls it thousands of times)."""
-    dx, dy = c2[0] - c1[0], c2[1] - c1[1]
-    dist = math.hypot(dx, dy)
-    if dist <= 0:
-        return None, None, None, False
-    a = (d2 * r2 - d1 * r1) / dist
-    if abs(a) > 1.0:
-        return None, None, None, False
-    b = math.sqrt(1.0 - a * a)
-    ex, ey = dx / dist, dy / dist
-    nx, ny = a * ex - b * ey, a * ey + b * ex
-    t1 = np.array([c1[0] - d1 * r1 * nx, c1[1] - d1 * r1 * ny])
-    t2 = np.array([c2[0] - d2 * r2 * nx, c2[1] - d2 * r2 * ny])
-    return t1, t2, (ny, -nx), b * dist > 1e-12
+def _closest_on_piece(piece, scene, target: int) -> tuple[float, np.ndarray]:
+    """(fraction along ``piece``, obstacle point) of the closest pair between a piece and one obstacle.
+
+    Exact by candidates: the closest pair of a line or arc and a segment has one end at an end point of
+    either, or (an arc) on the perpendicular from the arc's centre to the segment.
+    """
+    obstacle = scene.obstacles[target]
+    cand = []  # (distance, fraction along the piece, obstacle point)
+    if not hasattr(obstacle, "vertices"):
+        t = _nearest_fraction(piece, obstacle.center)
+        p = piece.point_at(np.array([t * piece.length]))[0]
+        return t, _nearest_obstacle_point(obstacle, p)
+    for t in (0.0, 1.0):  # the piece's end points
+        p = piece.point_at(np.array([t * piece.length]))[0]
+        q = _nearest_obstacle_point(obstacle, p)
+        cand.append((math.hypot(*(p - q)), t, q))
+    for v in obstacle.vertices:  # the obstacle's corners
+        t = _nearest_fraction(piece, v)
+        p = piece.point_at(np.array([t * piece.length]))[0]
+        cand.append((math.hypot(*(p - v)), t, v))
+    if isinstance(piece, Arc) and piece.length > 0:
+        a = obstacle.vertices
+        for e0, e1 in zip(a, np.roll(a, -1, axis=0)):
+            ab = e1 - e0
+            u = float(np.dot(piece.center - e0, ab) / np.dot(ab, ab))
+            if 0.0 <= u <= 1.0:
+                foot = e0 + u * ab
+                along = ((math.atan2(*(foot - piece.center)[::-1]) - piece.start_angle) * piece.direction) % TWO_PI
+                if along <= abs(piece.sweep):
+                    t = along / abs(piece.sweep)
+                    p = piece.point_at(np.array([t * piece.length]))[0]
+                    cand.append((math.hypot(*(p - foot)), t, foot))
+    _, t, q = min(cand, key=lambda c: c[0])
+    return t, q
 
 
-def _angle(p, c) -> float:
-    return math.atan2(p[1] - c[1], p[0] - c[0])
+def _nearest_fraction(piece, point: np.ndarray) -> float:
+    """Fraction along a line or arc of its point nearest to ``point``."""
+    if piece.length == 0:
+        return 0.0
+    if isinstance(piece, Line):
+        ab = piece.end - piece.start
+        return float(np.clip(np.dot(point - piece.start, ab) / np.dot(ab, ab), 0.0, 1.0))
+    span = abs(piece.sweep)
+    along = ((math.atan2(*(point - piece.center)[::-1]) - piece.start_angle) * piece.direction) % TWO_PI
+    if along <= span:
+        return along / span
+    ends = piece.point_at(np.array([0.0, piece.length]))
+    return 0.0 if math.hypot(*(ends[0] - point)) <= math.hypot(*(ends[1] - point)) else 1.0
 
 
-def _sweep(a, b, d) -> float:
-    return float(np.mod((b - a) * d, TWO_PI))
+def _nearest_obstacle_point(obstacle, p: np.ndarray) -> np.ndarray:
+    if not hasattr(obstacle, "vertices"):
+        v = p - obstacle.center
+        return obstacle.center + obstacle.radius * v / max(math.hypot(*v), 1e-300)
+    a = obstacle.vertices
+    ab = np.roll(a, -1, axis=0) - a
+    t = np.clip(np.sum((p - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return q[int(np.argmin(np.hypot(*(q - p).T)))]
+
+
+def _wall_slack(piece, bounds, side: int) -> tuple[float, float]:
+    """How far inside wall ``side`` (0 xmin, 1 ymin, 2 xmax, 3 ymax) the piece stays, and where (fraction).
+
+    Exact: a line's extremes are its ends; an arc's are its ends or the circle's extreme point toward the
+    wall where the arc covers it.
+    """
+    ts = [0.0, 1.0]
+    if isinstance(piece, Arc) and piece.sweep != 0:
+        angle = (math.pi, 1.5 * math.pi, 0.0, 0.5 * math.pi)[side]
+        along = ((angle - piece.start_angle) * piece.direction) % TWO_PI
+        if along <= abs(piece.sweep):
+            ts.append(along / abs(piece.sweep))
+    pts = piece.point_at(np.array(ts) * piece.length)
+    axis = side % 2
+    slack = pts[:, axis] - bounds[side] if side < 2 else bounds[side] - pts[:, axis]
+    i = int(np.argmin(slack))
+    return float(slack[i]), float(ts[i])
 
 
 def _all_distances(scene: Scene, pieces) -> np.ndarray:
     """Exact distances (n_pieces, n_obstacles) from every piece to every obstacle, in two batched calls."""
-    out = np.empty((len(pieces), len(scene.obstacles)))
+    out = np.full((len(pieces), len(scene.obstacles)), np.inf)
+    if not scene.obstacles:
+        return out
     li = [i for i, p in enumerate(pieces) if isinstance(p, Line)]
     ai = [i for i, p in enumerate(pieces) if not isinstance(p, Line)]
     if li:
@@ -297,82 +190,127 @@ def _all_distances(scene: Scene, pieces) -> np.ndarray:
     return out
 
 
-def _extent(p):
-    if isinstance(p, Line):
-        return np.minimum(p.start, p.end), np.maximum(p.start, p.end)
-    pts = [p.start, p.end]
-    for ang in (0.0, math.pi / 2, math.pi, 1.5 * math.pi):
-        if np.mod((ang - p.start_angle) * p.direction, TWO_PI) <= abs(p.sweep):
-            pts.append(p.center + p.radius * geometry.unit(ang))
-    pts = np.array(pts)
-    return pts.min(axis=0), pts.max(axis=0)
+def _piece_clearances(scene: Scene, pieces) -> np.ndarray:
+    """Distance from each piece to the nearest obstacle: exact below clearance + 1, else at least that."""
+    out = np.full(len(pieces), np.inf)
+    cutoff = scene.clearance + 1.0
+    li = [i for i, p in enumerate(pieces) if isinstance(p, Line)]
+    ai = [i for i, p in enumerate(pieces) if isinstance(p, Arc)]
+    if li:
+        out[li] = geometry.min_clearance_segments(
+            scene, np.array([pieces[i].start for i in li]), np.array([pieces[i].end for i in li]), cutoff)
+    if ai:
+        arcs = [pieces[i] for i in ai]
+        out[ai] = geometry.min_clearance_arcs(
+            scene, np.array([a.center for a in arcs]), np.array([a.radius for a in arcs]),
+            np.array([a.start_angle for a in arcs]), np.array([a.sweep for a in arcs]), cutoff)
+    return out
 
 
-def turns_from_path(path: Path, start_heading: float | None, waypoints=()) -> list[_Turn]:
-    """The turns of a planner path: each arc, labelled by what anchors its circle."""
-    turns = []
-    waypoints = [np.asarray(w, float) for w in waypoints]
-    for i, a in enumerate(path.arcs):
-        entry, exit_ = a.start_angle, a.start_angle + a.sweep
-        kind, anchor, heading = "free", None, None
-        if i == 0 and start_heading is not None and path.pieces[0] is a:
-            kind, anchor, heading = "start", path.start, start_heading
-        else:
-            for w in waypoints:
-                if abs(np.hypot(*(w - a.center)) - a.radius) < 1e-6 and geometry.point_arc_distance(
-                    w, a.center, a.radius, a.start_angle, a.sweep
-                ) < 1e-6:
-                    kind, anchor = "waypoint", w
-                    break
-        turns.append(_Turn(kind, float(a.direction), np.asarray(a.center, float), a.radius, entry, exit_, anchor, heading))
-    if start_heading is not None and (not turns or turns[0].kind != "start"):
-        # the path leaves straight along the heading: a start circle with no sweep
-        d = 1.0
-        r = path.arcs[0].radius if path.arcs else 10.0
-        center = path.start + d * r * geometry.unit(start_heading + math.pi / 2)
-        ang = _angle(path.start, center)
-        turns.insert(0, _Turn("start", d, center, r, ang, ang, path.start, start_heading))
-    return turns
+def _pieces_inside(scene: Scene, pieces) -> np.ndarray:
+    """Whether each piece stays inside the bounds (exact, vectorised)."""
+    ok = np.ones(len(pieces), bool)
+    li = [i for i, p in enumerate(pieces) if isinstance(p, Line)]
+    ai = [i for i, p in enumerate(pieces) if isinstance(p, Arc)]
+    if li:
+        ends = np.array([[pieces[i].start, pieces[i].end] for i in li]).reshape(-1, 2)
+        ok[li] = scene.inside_bounds(ends).reshape(-1, 2).all(axis=1)
+    if ai:
+        arcs = [pieces[i] for i in ai]
+        ok[ai] = geometry.arc_bounds_ok(np.array([a.center for a in arcs]), np.array([a.radius for a in arcs]),
+                                        np.array([a.start_angle for a in arcs]), np.array([a.sweep for a in arcs]),
+                                        scene.bounds)
+    return ok
 
 
-def fastest_from_shortest(
-    scene: Scene,
-    shortest: Path,
-    start_heading: float | None = None,
-    waypoints=(),
-    chains=((0, 0), (1, 1)),
-    rmax: float = 400.0,
-    maxiter: int = 200,
-) -> Path:
-    """The fastest path found near ``shortest``'s route; the shortest itself if nothing beats it legally.
+def _violations(chain: RouteModel, x: np.ndarray) -> list[tuple[tuple, int]]:
+    """(piece tag, obstacle index or n_obstacles + wall side) pairs that break the clearance or the bounds."""
+    tagged = chain.pieces(x)
+    pieces = [p for p, _ in tagged]
+    scene = chain.scene
+    out = []
+    close = np.flatnonzero(_piece_clearances(scene, pieces) < scene.clearance - 1e-9)
+    if len(close):
+        d = _all_distances(scene, [pieces[i] for i in close])
+        for i, j in zip(*np.nonzero(d < scene.clearance - 1e-9)):
+            out.append((tagged[close[i]][1], int(j)))
+    for i in np.flatnonzero(~_pieces_inside(scene, pieces)):
+        for side in range(4):
+            if _wall_slack(pieces[i], scene.bounds, side)[0] < -1e-9:
+                out.append((tagged[i][1], len(scene.obstacles) + side))
+    return out
 
-    ``chains`` lists (arcs before, arcs after) each turn's anchor circle; each stage starts from the best
-    path so far, so chains of three arcs refine the single-arc optimum.
+
+class RouteOptimiser:
+    """The fastest legal path along one route: single arcs per turn first, then chains refined from them.
+
+    Rules the result breaks (clearance to another obstacle, a wall) become constraints for another round,
+    and stay constraints in the refinement.
     """
-    best, best_time = shortest, shortest.duration(scene.max_speed)
-    for n_before, n_after in chains:
-        turns = []
-        for t in turns_from_path(best, start_heading, waypoints):
-            big = _sweep(t.entry, t.exit, t.direction) > 0.05
-            nb = n_before if (big and t.kind != "start") else 0
-            na = n_after if big else 0
-            turns.append(_Turn(**{**t.__dict__, "n_before": nb, "n_after": na}))
-        try:
-            problem = _Problem(scene, shortest.start, shortest.end, turns, rmax)
-        except ValueError:
-            continue
-        path = problem.solve(maxiter)
-        if path is None or not is_legal(scene, path, start_heading, waypoints):
-            continue
-        time = path.duration(scene.max_speed)
-        if time < best_time - 1e-9:
-            best, best_time = path.merged(), time
-    return best
+
+    def __init__(self, scene: Scene, start, goal, turns: list[Turn], heading: float | None = None, waypoints=()):
+        self.scene, self.start, self.goal, self.turns = scene, start, goal, turns
+        self.heading, self.waypoints = heading, waypoints
+        self.keys: set = set()
+        self.chain: RouteModel | None = None
+        self.x: np.ndarray | None = None
+        self.path: Path | None = None
+
+    @property
+    def time(self) -> float:
+        return math.inf if self.path is None else self.path.duration(self.scene.max_speed)
+
+    def solve(self, arcs_per_turn: int = 1, rounds: int = 4) -> Path | None:
+        """Optimise with ``arcs_per_turn`` arcs per corner, from the last solution if there is one."""
+        chain = RouteModel(self.scene, self.start, self.goal, self.turns, self.heading, arcs_per_turn)
+        x = chain.first_point(self.chain, self.x)
+        if x is None:
+            return self.path
+        scale = chain.scales(x)
+        for _ in range(rounds):
+            extra = [_Keep(chain, tag, target) for tag, target in _expand(chain, self.keys)]
+            x = _solve(chain, x, extra, scale)
+            broken = _violations(chain, x)
+            if broken:
+                self.keys |= {(chain.turn_of_piece(tag), tag[0], target) for tag, target in broken}
+                continue
+            path = chain.path(x)
+            if path.max_heading_jump() <= 1e-6 and path.max_gap() <= 1e-6 and path.duration(self.scene.max_speed) < self.time:
+                self.chain, self.x, self.path = chain, x, path
+            break
+        return self.path
+
+
+def optimise_route(scene: Scene, start, goal, turns: list[Turn], heading: float | None = None,
+                   arcs_per_turn: int = 3, waypoints=()) -> Path | None:
+    """The fastest legal path with the given turns (``arcs_per_turn`` arcs per corner), or None."""
+    opt = RouteOptimiser(scene, start, goal, turns, heading, waypoints)
+    opt.solve(1)
+    if arcs_per_turn > 1 and opt.path is not None:
+        opt.solve(arcs_per_turn)
+    if opt.path is None or not is_legal(scene, opt.path, heading, waypoints):
+        return None
+    return opt.path
+
+
+def _expand(chain: RouteModel, keys) -> list:
+    """Constraint keys (turn, piece kind, target) as this chain's piece tags: every arc of a turn."""
+    out = []
+    for tag_kind, count in (("arc", len(chain.arc_circle)), ("line", len(chain.line_from))):
+        for i in range(count):
+            tag = (tag_kind, i)
+            t = chain.turn_of_piece(tag)
+            for kt, kk, target in keys:
+                if kt == t and kk == tag_kind:
+                    out.append((tag, target))
+    return out
 
 
 def is_legal(scene: Scene, path: Path, start_heading: float | None = None, waypoints=()) -> bool:
     """Exact check of the rules: clearance, bounds, tangent continuity, radii, start heading, waypoints."""
-    if path.clearance(scene) < scene.clearance - 1e-9 or not path.inside_bounds(scene):
+    if not path.pieces:
+        return False
+    if _piece_clearances(scene, path.pieces).min() < scene.clearance - 1e-9 or not _pieces_inside(scene, path.pieces).all():
         return False
     if path.max_heading_jump() > 1e-6 or path.max_gap() > 1e-6:
         return False
@@ -394,4 +332,98 @@ def _path_distance(path: Path, p: np.ndarray) -> float:
         else:
             d = geometry.point_arc_distance(p, piece.center, piece.radius, piece.start_angle, piece.sweep)
         best = min(best, float(d))
+    return best
+
+
+# -- routes --------------------------------------------------------------------------------------------
+
+
+def turns_from_path(path: Path, graph, heading: float | None = None, waypoints=(), goal=None) -> list[Turn]:
+    """The turns of a tangent-graph path, each labelled by what anchors its circle.
+
+    An arc on a clearance circle is a corner; the first arc of a path with a start heading is the start
+    turn; an arc through a waypoint is a waypoint turn; a last arc ending on the goal is an end turn (the
+    turn-turn case). A start heading or waypoint the path passes straight gets a turn of zero sweep, so
+    the optimiser keeps it.
+    """
+    rmin = graph.scene.min_turn_radius
+    placed: list[tuple[float, Turn]] = []
+    waypoints = [np.asarray(w, float) for w in waypoints]
+    matched = [False] * len(waypoints)
+    n = len(path.pieces)
+    for i, piece in enumerate(path.pieces):
+        if not isinstance(piece, Arc):
+            continue
+        d, c, r = float(piece.direction), piece.center, piece.radius
+        entry, sweep = piece.start_angle, abs(piece.sweep)
+        near = np.flatnonzero((np.hypot(*(graph.centers - c).T) < 1e-9) & (np.abs(graph.radii - r) < 1e-9))
+        if i == 0 and heading is not None:
+            turn = Turn("start", d, path.start, c, r, entry, sweep)
+        elif len(near):
+            turn = Turn("corner", d, graph.centers[near[0]], c, r, entry, sweep)
+        elif i == n - 1 and goal is not None and np.hypot(*(piece.end - np.asarray(goal, float))) < 1e-9:
+            turn = Turn("end", d, np.asarray(goal, float), c, r, entry, sweep)
+        else:
+            hits = [j for j, w in enumerate(waypoints) if not matched[j]
+                    and geometry.point_arc_distance(w, c, r, piece.start_angle, piece.sweep) < 1e-7]
+            if not hits:
+                raise ValueError(f"arc {i} of the path is on no known circle")
+            matched[hits[0]] = True
+            turn = Turn("waypoint", d, waypoints[hits[0]], c, r, entry, sweep)
+        placed.append((float(i), turn))
+    if heading is not None and not (placed and placed[0][1].kind == "start"):
+        d = placed[0][1].direction if placed else 1.0
+        c = path.start + d * rmin * geometry.unit(heading + math.pi / 2)
+        placed.insert(0, (-1.0, Turn("start", d, path.start, c, rmin, math.atan2(*(path.start - c)[::-1]), 0.0)))
+    for j, w in enumerate(waypoints):
+        if matched[j]:
+            continue
+        for i, piece in enumerate(path.pieces):
+            if isinstance(piece, Line) and geometry.point_segment_distance(w, piece.start, piece.end) < 1e-7:
+                c = w + rmin * geometry.unit(piece.heading_rad + math.pi / 2)
+                placed.append((i + 0.5, Turn("waypoint", 1.0, w, c, rmin, math.atan2(*(w - c)[::-1]), 0.0)))
+                break
+        else:
+            raise ValueError(f"waypoint {tuple(w)} is not on the path")
+    placed.sort(key=lambda item: item[0])
+    return [t for _, t in placed]
+
+
+def fastest_path(graph, start, goal, heading: float | None = None, arcs_per_turn: int = 3) -> Path | None:
+    """The minimum-time legal path from ``start`` (with ``heading`` if given) to ``goal``; None if none.
+
+    Routes come in order of their shortest length and each is optimised with single arcs; the search
+    stops once a route's length / v0, a lower bound on any path along it, reaches the best time found.
+    The best routes are then refined with chains of ``arcs_per_turn`` arcs.
+    """
+    from sweeper_env.planner.graph import GraphQuery, point_terminal, pose_terminal
+
+    scene = graph.scene
+    v0 = scene.max_speed
+    first = point_terminal(start) if heading is None else pose_terminal(start, heading, scene.min_turn_radius)
+    q = GraphQuery(graph, [first], [point_terminal(goal)])
+    best, best_time = None, math.inf
+    tried: list[RouteOptimiser] = []
+    for length, nodes in q.routes(int(q.start_super[0]), int(q.goal_super[0]), lambda: best_time * v0):
+        if length >= best_time * v0:
+            continue
+        route = q.path_of(nodes)
+        time = route.duration(v0)
+        if time < best_time:  # the route's own shortest path is legal: the tangent graph checked it
+            best, best_time = route, time
+        if not route.arcs and heading is None:
+            continue  # a straight line: nothing is faster
+        opt = RouteOptimiser(scene, start, goal, turns_from_path(route, graph, heading, goal=goal), heading)
+        opt.solve(1)
+        if opt.path is not None:
+            tried.append(opt)
+            best_time = min(best_time, opt.time)
+    if arcs_per_turn > 1:
+        for opt in tried:
+            if opt.time <= best_time * (1 + 1e-4):  # chains gain ~1e-5: only near-ties can change places
+                opt.solve(arcs_per_turn)
+    for opt in sorted(tried, key=lambda o: o.time):
+        if opt.time < best.duration(v0) and is_legal(scene, opt.path, heading):
+            best = opt.path.merged()
+            break
     return best

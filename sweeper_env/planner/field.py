@@ -13,7 +13,7 @@ from scipy import ndimage
 from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
-from sweeper_env.planner.graph import TOL, DIRECTIONS, TangentGraph, _Query, point_terminal
+from sweeper_env.planner.graph import TOL, DIRECTIONS, TangentGraph, GraphQuery, point_terminal
 
 
 class GoalDistances:
@@ -23,7 +23,7 @@ class GoalDistances:
         self.graph = graph
         self.scene = graph.scene
         self.goal = np.asarray(goal, float)
-        q = _Query(graph, [], [point_terminal(self.goal)])
+        q = GraphQuery(graph, [], [point_terminal(self.goal)])
         to_goal = dijkstra(q.matrix.T.tocsr(), directed=True, indices=q.goal_super[0])
         n_circles = len(graph.radii)
         on_static = (q.circle >= 0) & (q.circle < n_circles)

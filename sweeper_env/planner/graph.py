@@ -9,7 +9,9 @@ turning circle of a given direction (a start heading, or a tour's waypoint circl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Iterator
 
 import numpy as np
 import scipy.sparse as sp
@@ -148,7 +150,7 @@ class TangentGraph:
         self.static_segments = (np.arange(m), m + np.arange(m), np.hypot(*(t2 - t1).T) if m else np.zeros(0))
         self.n_static_nodes = 2 * m
         self.static_arc_ok = None
-        q = _Query(self, [], [])
+        q = GraphQuery(self, [], [])
         self.static_arc_ok = q.static_chain_ok
 
     # -- queries ----------------------------------------------------------------------------------------
@@ -163,7 +165,7 @@ class TangentGraph:
 
         One Dijkstra per start terminal over one augmented graph; with ``want_paths`` also the paths.
         """
-        q = _Query(self, starts, goals)
+        q = GraphQuery(self, starts, goals)
         dist, pred = dijkstra(q.matrix, directed=True, indices=q.start_super, return_predecessors=True)
         lengths = dist[:, q.goal_super]
         paths = None
@@ -175,7 +177,7 @@ class TangentGraph:
         return lengths, paths
 
 
-class _Query:
+class GraphQuery:
     """The static graph augmented with start and goal terminals, as a sparse matrix.
 
     Nodes are points on circles, travelled in a direction: the static nodes first, then one super node per
@@ -296,6 +298,22 @@ class _Query:
             self.static_chain_ok[arc_from[chain_part]] = ok[chain_part]
         rows.append(arc_from[ok]); cols.append(arc_to[ok]); weights.append((radius * sw)[ok])
 
+        # Turn-turn paths from a start pose straight onto a circle through a point goal (the CC case of
+        # bounded-curvature paths to a point: the goal inside or near a start turning circle).
+        self.special: dict[tuple[int, int], list] = {}
+        for i, (_, tc) in enumerate(s_tc):
+            if tc.radius <= 0:
+                continue
+            for j, (_, gc) in enumerate(g_tc):
+                if gc.radius > 0:
+                    continue
+                for length, pieces in _turn_turn(graph, tc, gc.point):
+                    key = (int(anchors[i]), int(anchors[n_s + j]))
+                    if key not in self.special or length < self.special[key][0]:
+                        self.special[key] = (length, pieces)
+        for (u, v), (length, _) in self.special.items():
+            rows.append(np.array([u])); cols.append(np.array([v])); weights.append(np.array([length]))
+
         r = np.concatenate(rows).astype(int)
         cc = np.concatenate(cols).astype(int)
         w = np.concatenate(weights).astype(float)
@@ -310,16 +328,26 @@ class _Query:
     def _dir(circles, tdir, n_sc):
         return tdir[circles - n_sc]
 
-    def path(self, pred: np.ndarray, target: int) -> Path:
+    def nodes(self, pred: np.ndarray, target: int) -> list[int]:
+        """The node sequence Dijkstra's predecessors give for ``target`` (super nodes included)."""
         nodes = []
         k = target
         while k >= 0:
-            nodes.append(k)
+            nodes.append(int(k))
             k = pred[k]
-        nodes = [n for n in reversed(nodes) if self.circle[n] >= 0]
+        return nodes[::-1]
+
+    def path(self, pred: np.ndarray, target: int) -> Path:
+        return self.path_of(self.nodes(pred, target))
+
+    def path_of(self, nodes: list[int]) -> Path:
+        """The path along a node sequence: arcs between nodes of one circle, tangent lines between circles."""
+        nodes = [n for n in nodes if self.circle[n] >= 0]
         pieces = []
         for a, b in zip(nodes, nodes[1:]):
-            if self.circle[a] == self.circle[b]:
+            if (a, b) in self.special:
+                pieces.extend(self.special[(a, b)][1])
+            elif self.circle[a] == self.circle[b]:
                 r = self.circle_radius[self.circle[a]]
                 if r > 0:
                     d = self.direction[a]
@@ -329,5 +357,102 @@ class _Query:
                 pieces.append(Line(self.point[a], self.point[b]))
         return Path.of(pieces).merged()
 
+    def routes(self, start: int, goal: int, bound) -> "Iterator[tuple[float, list[int]]]":
+        """Node paths from super node ``start`` to ``goal`` in order of length, while shorter than ``bound()``.
 
-__all__ = ["TangentGraph", "TerminalCircle", "point_terminal", "pose_terminal"]
+        The shortest comes first. Two Dijkstras (from the start, and to the goal) give every edge's best
+        length through it; if no edge off the shortest path can be on a path shorter than the bound, the
+        shortest is the only route and the search ends there. Otherwise Yen's algorithm enumerates the
+        node paths of the subgraph that can be (nodes whose best path through them is under the bound).
+        """
+        to = dijkstra(self.matrix, directed=True, indices=start, return_predecessors=True)
+        d_from, pred = to
+        if not np.isfinite(d_from[goal]):
+            return
+        first = self.nodes(pred, goal)
+        yield float(d_from[goal]), first
+        d_to = dijkstra(self.matrix.T.tocsr(), directed=True, indices=goal)
+        coo = self.matrix.tocoo()
+        through = d_from[coo.row] + coo.data + d_to[coo.col]
+        on_first = set(zip(first, first[1:]))
+        off = [(u, v) for u, v, t in zip(coo.row[through < bound()], coo.col[through < bound()], through[through < bound()])
+               if (u, v) not in on_first]
+        if not off:
+            return
+        keep = np.flatnonzero(d_from + d_to < bound())
+        yield from _yen(self.matrix, keep, start, goal, first, bound)
+
+
+def _yen(matrix, keep: np.ndarray, start: int, goal: int, first: list[int], bound):
+    """Yen's k shortest simple paths on the subgraph of nodes ``keep``, after ``first``; ends at ``bound()``."""
+    import heapq
+
+    index = np.full(matrix.shape[0], -1)
+    index[keep] = np.arange(len(keep))
+    coo = matrix[keep][:, keep].tocoo()
+    rows, cols, weights = coo.row, coo.col, coo.data
+    weight = dict(zip(zip(rows.tolist(), cols.tolist()), weights.tolist()))
+    n = len(keep)
+    found = [[int(index[k]) for k in first]]
+    seen = {tuple(found[0])}
+    heap: list = []
+    g = int(index[goal])
+    while True:
+        last = found[-1]
+        for i in range(len(last) - 1):
+            spur, root = last[i], last[: i + 1]
+            blocked = np.zeros(n, bool)
+            blocked[root[:-1]] = True
+            cut = {(p[i], p[i + 1]) for p in found if p[: i + 1] == root and len(p) > i + 1}
+            ok = ~blocked[rows] & ~blocked[cols]
+            if cut:
+                ok &= ~np.array([(a, b) in cut for a, b in zip(rows.tolist(), cols.tolist())])
+            m = sp.csr_matrix((weights[ok], (rows[ok], cols[ok])), shape=(n, n))
+            dist, pred = dijkstra(m, directed=True, indices=spur, return_predecessors=True)
+            if not np.isfinite(dist[g]):
+                continue
+            tail, k = [], g
+            while k != spur:
+                tail.append(int(k))
+                k = pred[k]
+            candidate = root + tail[::-1]
+            if tuple(candidate) not in seen:
+                seen.add(tuple(candidate))
+                length = sum(weight[(a, b)] for a, b in zip(root, root[1:])) + float(dist[g])
+                heapq.heappush(heap, (length, candidate))
+        if not heap:
+            return
+        length, path = heapq.heappop(heap)
+        if length >= bound():
+            return
+        found.append(path)
+        yield float(length), [int(keep[k]) for k in path]
+
+
+def _turn_turn(graph: "TangentGraph", tc: TerminalCircle, goal: np.ndarray) -> list[tuple[float, list]]:
+    """Legal paths along start circle ``tc`` and then a circle of the same radius turning the other way
+    through ``goal`` (externally tangent to the first): [(length, [Arc, Arc])]."""
+    r, c1, d = tc.radius, tc.center, tc.direction
+    delta = goal - c1
+    dist = float(np.hypot(*delta))
+    if not r <= dist <= 3 * r or dist == 0:
+        return []
+    a = (3 * r * r + dist * dist) / (2 * dist)  # |c2 - c1| = 2r and |c2 - goal| = r
+    h = math.sqrt(max(4 * r * r - a * a, 0.0))
+    e = delta / dist
+    e_perp = np.array([-e[1], e[0]])
+    out = []
+    for sign in (1.0, -1.0):
+        c2 = c1 + a * e + sign * h * e_perp
+        switch = math.atan2(c2[1] - c1[1], c2[0] - c1[0])
+        sw1 = float(geometry.sweep(tc.angle, switch, d))
+        end = math.atan2(goal[1] - c2[1], goal[0] - c2[0])
+        sw2 = float(geometry.sweep(switch + math.pi, end, -d))
+        ok = graph._arcs_ok(np.array([c1, c2]), np.array([r, r]), np.array([tc.angle, switch + math.pi]),
+                            np.array([d * sw1, -d * sw2]))
+        if ok.all():
+            out.append((r * (sw1 + sw2), [Arc(c1, r, tc.angle, d * sw1), Arc(c2, r, switch + math.pi, -d * sw2)]))
+    return out
+
+
+__all__ = ["GraphQuery", "TangentGraph", "TerminalCircle", "point_terminal", "pose_terminal"]

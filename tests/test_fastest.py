@@ -1,0 +1,115 @@
+"""Fastest paths on the query distribution users train on: every answer re-checked independently."""
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from independent import assert_legal, legal_time
+from sweeper_env.planner import Planner, PlanningError
+from sweeper_env.planner.fastest import RouteOptimiser, turns_from_path
+from sweeper_env.scene import scene_from_dict
+
+
+def random_queries(scene, n, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        a, b = rng.uniform(scene.bounds[:2], scene.bounds[2:], (2, 2))
+        if scene.clearance_at(np.array([a, b])).min() < scene.clearance:
+            continue
+        out.append((a, b, None if len(out) % 2 == 0 else float(rng.uniform(-math.pi, math.pi))))
+    return out
+
+
+def check_fastest(planner, start, goal, heading=None):
+    """The fastest path is legal, no slower than the shortest, and no faster than a straight dash."""
+    scene = planner.scene
+    path = planner.fastest(start, goal, heading)
+    assert_legal(scene, path, start, goal, heading)
+    t = legal_time(path, scene.max_speed)
+    assert t <= legal_time(planner.shortest(start, goal, heading), scene.max_speed) + 1e-9
+    assert t >= np.hypot(*(np.asarray(goal) - start)) / scene.max_speed - 1e-9
+    return path, t
+
+
+def test_200_seeded_random_queries(planner):
+    no_path = 0
+    for start, goal, heading in random_queries(planner.scene, 200, seed=11):
+        try:
+            check_fastest(planner, start, goal, heading)
+        except PlanningError as exc:
+            # only a start heading can leave no legal path (facing a wall or a margin up close); then the
+            # shortest path agrees, and the same start without a heading has a path
+            assert heading is not None and "heading" in str(exc)
+            with pytest.raises(PlanningError):
+                planner.shortest(start, goal, heading)
+            planner.shortest(start, goal)
+            no_path += 1
+    assert no_path <= 20
+
+
+def test_straight_line_queries(planner):
+    path, t = check_fastest(planner, np.array([0.0, 0.0]), np.array([50.0, 0.0]))
+    assert len(path.pieces) == 1 and t == pytest.approx(10.0, abs=1e-12)
+    path, t = check_fastest(planner, np.array([0.0, 0.0]), np.array([50.0, 0.0]), heading=0.0)
+    assert len(path.pieces) == 1 and t == pytest.approx(10.0, abs=1e-12)
+    check_fastest(planner, np.array([250.0, 250.0]), np.array([300.0, 300.0]))
+
+
+def test_scene_without_obstacles():
+    planner = Planner(scene_from_dict({"bounds": [0, 0, 100, 100], "obstacles": []}))
+    path, t = check_fastest(planner, np.array([10.0, 10.0]), np.array([90.0, 90.0]))
+    assert t == pytest.approx(math.hypot(80, 80) / 5, abs=1e-12)
+    for heading in (math.pi / 2, math.pi, -math.pi / 2):
+        check_fastest(planner, np.array([50.0, 50.0]), np.array([50.0, 20.0]), heading)
+
+
+@pytest.mark.parametrize("goal", [(255, 252), (252, 258), (258, 262), (245, 250), (250, 265), (251, 250)])
+def test_goals_close_to_a_start_pose(planner, goal):
+    # goals inside or beside the start's turning circles: the turn-turn (CC) case of the shortest path
+    start = np.array([250.0, 250.0])
+    shortest = planner.shortest(start, goal, 0.0)
+    assert_legal(planner.scene, shortest, start, goal, 0.0)
+    check_fastest(planner, start, np.array(goal, float), 0.0)
+
+
+def test_heading_into_a_wall_is_a_named_planning_error(planner):
+    with pytest.raises(PlanningError, match="heading 3.14159"):
+        planner.fastest((5, 400), (100, 400), math.pi)
+    check_fastest(planner, np.array([15.0, 400.0]), np.array([100.0, 400.0]), math.pi)
+
+
+def test_route_choice_changes_the_answer(planner):
+    # the fastest path takes another corner sequence than the shortest path's
+    start, goal = np.array([377.90012786, 78.52671026]), np.array([138.45433, 443.37540165])
+    path, t = check_fastest(planner, start, goal)
+    shortest = planner.shortest(start, goal)
+    along = RouteOptimiser(planner.scene, start, goal, turns_from_path(shortest, planner.graph, goal=goal))
+    along.solve(1)
+    along.solve(3)
+    assert along.path is not None and t < legal_time(along.path) - 1e-3
+
+
+def test_paper_tasks_do_not_regress(planner, scene):
+    o = scene.point("O")
+    for name, bound in (("A", 94.2275), ("B", 170.85), ("C", 217.67)):
+        _, t = check_fastest(planner, o, scene.point(name))
+        assert t <= bound
+    pts = [scene.point(k) for k in "OABCO"]
+    tour = planner.fastest_tour(pts)
+    assert_legal(scene, tour, pts[0], pts[-1])
+    samples = tour.sample(0.05)
+    for w in pts[1:-1]:
+        assert np.hypot(*(samples - w).T).min() < 0.05
+    assert legal_time(tour) <= 546.43
+    assert legal_time(tour) <= legal_time(planner.tour(pts)) + 1e-9
+
+
+def test_cli_answers_a_straight_query():
+    out = subprocess.run([sys.executable, "-m", "sweeper_env.planner", "--from", "0,0", "--to", "50,0"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "query       fastest        50.00    10.0000" in out.stdout
