@@ -3,7 +3,7 @@
 Runs N episodes with a deterministic policy and reports success rate, mean time and length, their ratios to
 the planner's fastest time and shortest length for the same start, the minimum clearance, and the counts
 of collisions, rollovers and time-outs; ``--json`` writes them, ``--plot`` draws the trajectories over the
-analytic path.
+analytic path. Agent kinds come from :data:`agents.base.AGENTS`.
 """
 
 from __future__ import annotations
@@ -16,7 +16,11 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from .base import AGENTS, Agent, make_agent
+from sweeper_env.tasks import TASKS
+
 PRETRAINED = FilePath(__file__).parent / "pretrained"
+CAUSES = ("collision", "rollover", "time_limit", "out_of_bounds")
 
 
 def run_env_kwargs(model: FilePath) -> dict:
@@ -29,81 +33,57 @@ def run_env_kwargs(model: FilePath) -> dict:
     return {}
 
 
-def make_env(task: str, start_heading, **kwargs):
+def make_env(task: str, start_heading=None, **kwargs):
     import gymnasium as gym
 
-    import sweeper_env  # noqa: F401
+    import sweeper_env  # noqa: F401  (registers the environments)
 
     return gym.make("sweeper_env/Sweeper-v0", task=task, start_heading=start_heading, **kwargs)
 
 
-def ppo_policy(model_path: str | FilePath):
-    from stable_baselines3 import PPO
-
-    model = PPO.load(str(model_path), device="cpu")
-
-    def act(env, obs):
-        action, _ = model.predict(obs, deterministic=True)
-        return action
-
-    return act
-
-
-def tracker_policy():
-    from agents.tracker import Tracker
-
-    tracker = Tracker()
-
-    def act(env, obs):
-        if obs is None:  # a new episode
-            tracker.reset(env)
-            return None
-        return tracker(env)
-
-    return act
-
-
-def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
-             env_kwargs: dict | None = None) -> tuple[dict, list[np.ndarray], object]:
-    """Run the episodes; returns (summary dict, trajectories, the env's optimal path for the plot)."""
-    heading = None if start_heading == "default" else start_heading
-    env = make_env(task, heading, **(env_kwargs or {}))
-    act = tracker_policy() if agent == "tracker" else ppo_policy(model)
+def run_episodes(agent: Agent, env, episodes: int, seed: int = 0) -> tuple[list[dict], list[np.ndarray]]:
+    """(final infos, trajectories) of ``episodes`` seeded episodes."""
     infos, trajectories = [], []
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
-        if agent == "tracker":
-            act(env, None)
+        agent.reset(env)
         while True:
-            obs, _, term, trunc, info = env.step(act(env, obs))
+            obs, _, term, trunc, info = env.step(agent.act(obs, env))
             if term or trunc:
                 break
         infos.append(info)
         trajectories.append(np.array(env.unwrapped.trail))
-    ok = [i for i in infos if i["is_success"]]
-    summary = {
-        "task": task,
-        "agent": agent,
-        "episodes": episodes,
-        "success_rate": len(ok) / episodes,
-        "time_mean": float(np.mean([i["path_time"] for i in ok])) if ok else math.nan,
-        "length_mean": float(np.mean([i["path_length"] for i in ok])) if ok else math.nan,
-        "time_ratio_mean": float(np.mean([i["time_ratio"] for i in ok])) if ok else math.nan,
-        "length_ratio_mean": float(np.mean([i["length_ratio"] for i in ok])) if ok else math.nan,
-        "optimal_time_mean": float(np.mean([i["optimal_time"] for i in infos])),
-        "optimal_length_mean": float(np.mean([i["optimal_length"] for i in infos])),
-        "min_clearance": float(min(i["min_clearance"] for i in infos)),
-        "collisions": sum(i["cause"] == "collision" for i in infos),
-        "rollovers": sum(i["cause"] == "rollover" for i in infos),
-        "timeouts": sum(i["cause"] == "time_limit" for i in infos),
-        "out_of_bounds": sum(i["cause"] == "out_of_bounds" for i in infos),
-    }
-    from sweeper_env.env import optimum
+    return infos, trajectories
 
+
+def summarize(infos: list[dict], task: str, agent: str) -> dict:
+    ok = [i for i in infos if i["is_success"]]
+
+    def mean(key, rows):
+        return float(np.mean([i[key] for i in rows])) if rows else math.nan
+
+    summary = {
+        "task": task, "agent": agent, "episodes": len(infos), "success_rate": len(ok) / len(infos),
+        "time_mean": mean("path_time", ok), "length_mean": mean("path_length", ok),
+        "time_ratio_mean": mean("time_ratio", ok), "length_ratio_mean": mean("length_ratio", ok),
+        "optimal_time_mean": mean("optimal_time", infos), "optimal_length_mean": mean("optimal_length", infos),
+        "min_clearance": float(min(i["min_clearance"] for i in infos)),
+    }
+    for cause, key in zip(CAUSES, ("collisions", "rollovers", "timeouts", "out_of_bounds")):
+        summary[key] = sum(i["cause"] == cause for i in infos)
+    return summary
+
+
+def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
+             env_kwargs: dict | None = None) -> tuple[dict, list[np.ndarray], object]:
+    """Run the episodes; returns (summary dict, trajectories, (scene, optimum pieces) for the plot)."""
+    heading = None if start_heading == "default" else start_heading
+    env = make_env(task, heading, **(env_kwargs or {}))
+    infos, trajectories = run_episodes(make_agent(agent, model), env, episodes, seed)
     base = env.unwrapped
-    best = optimum.fastest(base.scene, base._points, base._optimum_heading)
+    best = (base.scene, base.optimum["pieces"])
     env.close()
-    return summary, trajectories, (base.scene, best["pieces"])
+    return summarize(infos, task, agent), trajectories, best
 
 
 def format_rows(rows: list[dict]) -> str:
@@ -132,10 +112,10 @@ def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]],
     draw_scene(ax, scene)
     best = Path.from_dicts(pieces).sample(1.0)
     ax.plot(best[:, 0], best[:, 1], color="black", lw=2.5, alpha=0.5, label="planner: fastest")
-    colours = {"ppo": "tab:orange", "tracker": "tab:blue"}
     for name, trajs in runs.items():
+        colour = AGENTS[name].colour if name in AGENTS else "tab:gray"
         for i, t in enumerate(trajs):
-            ax.plot(t[:, 0], t[:, 1], color=colours.get(name, "tab:green"), lw=1, alpha=0.6, label=name if i == 0 else None)
+            ax.plot(t[:, 0], t[:, 1], color=colour, lw=1, alpha=0.6, label=name if i == 0 else None)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(title)
     fig.savefig(filename, dpi=110, bbox_inches="tight")
@@ -144,10 +124,10 @@ def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]],
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
-    ap.add_argument("--agent", choices=["ppo", "tracker"], required=True)
-    ap.add_argument("--task", default="O-A", choices=["O-A", "O-B", "O-C", "O-A-B-C-O"])
+    ap.add_argument("--agent", choices=list(AGENTS), required=True)
+    ap.add_argument("--task", default="O-A", choices=[t for t in TASKS if t != "random"])
     src = ap.add_mutually_exclusive_group()
-    src.add_argument("--model", help="a PPO model .zip (from train.py's run directory)")
+    src.add_argument("--model", help="a trained model .zip (from train.py's run directory)")
     src.add_argument("--pretrained", action="store_true", help="the model shipped in agents/pretrained/")
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--start-heading", default="default", choices=["default", "random"],
@@ -157,7 +137,7 @@ def main(argv=None) -> int:
     ap.add_argument("--plot", help="draw the trajectories over the analytic path (PNG)")
     args = ap.parse_args(argv)
     model = None
-    if args.agent == "ppo":
+    if AGENTS[args.agent].learned:
         if args.pretrained:
             model = PRETRAINED / f"{args.task}.zip"
             if not model.exists():
@@ -169,7 +149,7 @@ def main(argv=None) -> int:
                 print(f"error: model {model} does not exist", file=sys.stderr)
                 return 2
         else:
-            print("error: --agent ppo needs --model PATH or --pretrained", file=sys.stderr)
+            print(f"error: --agent {args.agent} needs --model PATH or --pretrained", file=sys.stderr)
             return 2
     env_kwargs = run_env_kwargs(model) if model is not None else {}
     summary, trajs, best = evaluate(args.agent, args.task, args.episodes, model, args.start_heading, args.seed,

@@ -1,8 +1,8 @@
-"""Warm-start PPO by behaviour cloning the tracker (DAgger-style: noisy rollouts, clean expert labels).
+"""Warm-start a policy by behaviour cloning the tracker (DAgger-style: noisy rollouts, clean expert labels).
 
 The tracker drives with Gaussian noise on its actions so the data covers states off the optimal path; every
-visited state is labelled with the tracker's own (noise-free) action. The PPO policy's mean action is then
-fitted to those labels by mean-squared error before reinforcement learning starts.
+visited state is labelled with the tracker's own (noise-free) action. The policy's deterministic action is
+then fitted to those labels by mean-squared error before reinforcement learning starts.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from agents.tracker import Tracker
+from .tracker import Tracker
 
 
 def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, max_steps: int = 5000):
@@ -23,7 +23,7 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
         obs, _ = env.reset(seed=seed + k)
         tracker.reset(env)
         for _ in range(max_steps):
-            expert = tracker(env)
+            expert = tracker.act(obs, env)
             obs_list.append(obs)
             act_list.append(np.clip(expert, -1, 1))
             # noise only on some episodes' steps: the first episodes show the clean optimum
@@ -36,30 +36,45 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
     return np.asarray(obs_list, np.float32), np.asarray(act_list, np.float32)
 
 
+def _actor(model):
+    """(parameters to fit, differentiable deterministic action of a batch of observations) of an SB3 model."""
+    policy = model.policy
+    if hasattr(policy, "mlp_extractor"):  # PPO / A2C: the Gaussian's mean (actions are clipped after)
+
+        def act(x):
+            features = policy.extract_features(x, policy.pi_features_extractor)
+            return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+        return [p for n, p in policy.named_parameters() if "value" not in n and n != "log_std"], act
+    actor = policy.actor  # SAC / TD3: the squashed deterministic action
+    if hasattr(actor, "get_action_dist_params"):
+        return list(actor.parameters()), lambda x: torch.tanh(actor.get_action_dist_params(x)[0])
+    return list(actor.parameters()), actor
+
+
 def pretrain(model, obs: np.ndarray, actions: np.ndarray, epochs: int = 30, batch_size: int = 256,
              lr: float = 1e-3, log_std: float = -1.6, seed: int = 0) -> float:
-    """Fit the policy's mean action to ``actions``; sets the exploration spread to exp(``log_std``).
+    """Fit the policy's deterministic action to ``actions``; a Gaussian policy's spread becomes exp(``log_std``).
 
     Returns the final mean-squared error.
     """
-    policy = model.policy
+    params, act = _actor(model)
     gen = torch.Generator().manual_seed(seed)
     x = torch.as_tensor(obs)
     y = torch.as_tensor(actions)
-    params = [p for n, p in policy.named_parameters() if "value" not in n and n != "log_std"]
     opt = torch.optim.Adam(params, lr=lr)
     loss = torch.tensor(0.0)
     for _ in range(epochs):
         perm = torch.randperm(len(x), generator=gen)
         for i in range(0, len(x), batch_size):
             idx = perm[i:i + batch_size]
-            features = policy.extract_features(x[idx], policy.pi_features_extractor)
-            latent_pi = policy.mlp_extractor.forward_actor(features)
-            mean = policy.action_net(latent_pi)
-            loss = torch.mean((mean - y[idx]) ** 2)
+            loss = torch.mean((act(x[idx]) - y[idx]) ** 2)
             opt.zero_grad()
             loss.backward()
             opt.step()
-    with torch.no_grad():
-        policy.log_std.fill_(log_std)
+    if hasattr(model.policy, "log_std"):
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)
+    if hasattr(model, "actor_target"):  # TD3: the target actor starts from the cloned one
+        model.actor_target.load_state_dict(model.actor.state_dict())
     return float(loss.detach())

@@ -1,73 +1,99 @@
 """Results table over training runs: ``python -m agents.summarize runs/*/evaluation.json [--ship]``.
 
-Prints one markdown row per task: PPO's success rate, time and length ratios (mean and spread over seeds),
-training steps and wall time, with the tracker beside it. ``--ship`` copies each task's best run (highest
-success rate, then lowest time ratio) to ``agents/pretrained/TASK.zip`` with its env options in TASK.json.
+Prints one markdown row per task and learned agent kind: its success rate, time and length ratios (mean and
+spread over seeds), training steps and wall time, with the expert (the tracker) beside it. ``--ship``
+copies each (task, kind)'s best run (highest success rate, then lowest time ratio) to
+``agents/pretrained/TASK.zip`` with its env options in TASK.json (a kind other than PPO gets
+``TASK-KIND.zip``).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import shutil
 import sys
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-ORDER = ["O-A", "O-B", "O-C", "O-A-B-C-O"]
+from .base import AGENTS
+from sweeper_env.tasks import TASKS
+
+PRETRAINED = Path(__file__).parent / "pretrained"
 
 
-def ship(runs: dict) -> None:
-    import shutil
+def learned_row(run: dict) -> dict:
+    """The evaluation row of the run's trained agent (runs before --algo existed trained PPO)."""
+    kind = run.get("algo", "ppo")
+    return next(e for e in run["evaluations"] if e["agent"] == kind)
 
-    target = Path(__file__).parent / "pretrained"
+
+def expert_rows(run: dict) -> list[dict]:
+    return [e for e in run["evaluations"] if e["agent"] in AGENTS and not AGENTS[e["agent"]].learned]
+
+
+def _mean_spread(a: np.ndarray, fmt: str = "{:.4f}") -> str:
+    a = a[np.isfinite(a)]
+    if not len(a):
+        return "-"
+    return (fmt + " ± " + fmt).format(a.mean(), a.std()) if len(a) > 1 else fmt.format(a[0])
+
+
+def table(groups: dict) -> str:
+    lines = ["| task | agent | seeds | success | time ratio | length ratio | min clearance | expert time ratio | steps | wall time (min) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    order = list(TASKS)
+    for (task, kind), runs in sorted(groups.items(), key=lambda kv: (order.index(kv[0][0]) if kv[0][0] in order else 99, kv[0][1])):
+        rows = [learned_row(r) for r in runs]
+        experts = [e for r in runs for e in expert_rows(r)]
+        expert = f"{experts[0]['time_ratio_mean']:.4f}" if experts else "-"
+        lines.append(
+            f"| {task} | {kind} | {len(runs)} | {_mean_spread(np.array([p['success_rate'] for p in rows]) * 100, '{:.0f}')}% | "
+            f"{_mean_spread(np.array([p['time_ratio_mean'] for p in rows]))} | "
+            f"{_mean_spread(np.array([p['length_ratio_mean'] for p in rows]))} | "
+            f"{min(p['min_clearance'] for p in rows):.3f} | {expert} | "
+            f"{int(np.mean([r['timesteps'] for r in runs])):,} | {np.mean([r['wall_time_s'] for r in runs]) / 60:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def ship(groups: dict, target: Path = PRETRAINED) -> None:
     target.mkdir(exist_ok=True)
-    for task, rs in runs.items():
+    for (task, kind), runs in groups.items():
         def key(r):
-            p = next(e for e in r["evaluations"] if e["agent"] == "ppo")
+            p = learned_row(r)
             ratio = p["time_ratio_mean"] if np.isfinite(p["time_ratio_mean"]) else np.inf
             return (-p["success_rate"], ratio)
 
-        best = min(rs, key=key)
+        best = min(runs, key=key)
         model = Path(best["model"])
-        shutil.copyfile(model, target / f"{task}.zip")
+        stem = task if kind == "ppo" else f"{task}-{kind}"
+        shutil.copyfile(model, target / f"{stem}.zip")
         config = json.loads((model.parent / "config.json").read_text())
-        (target / f"{task}.json").write_text(json.dumps({"env_kwargs": config["env_kwargs"], "seed": best["seed"],
-                                                         "timesteps": best["timesteps"]}, indent=1))
-        print(f"shipped {task}: {model} (seed {best['seed']})", file=sys.stderr)
+        (target / f"{stem}.json").write_text(json.dumps({"env_kwargs": config["env_kwargs"], "seed": best["seed"],
+                                                         "algo": kind, "timesteps": best["timesteps"]}, indent=1))
+        print(f"shipped {task} ({kind}): {model} (seed {best['seed']})", file=sys.stderr)
 
 
 def main(argv=None) -> int:
-    args = list(argv if argv is not None else sys.argv[1:])
-    do_ship = "--ship" in args
-    files = [Path(f) for f in args if f != "--ship"]
-    runs = defaultdict(list)
-    for f in files:
-        runs[json.loads(f.read_text())["task"]].append(json.loads(f.read_text()))
-    print("| task | seeds | PPO success | PPO time ratio | PPO length ratio | PPO min clearance | tracker time ratio | steps | wall time (min) |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for task in sorted(runs, key=lambda t: ORDER.index(t) if t in ORDER else 99):
-        rs = runs[task]
-        ppo = [next(e for e in r["evaluations"] if e["agent"] == "ppo") for r in rs]
-        trk = [e for r in rs for e in r["evaluations"] if e["agent"] == "tracker"]
-        succ = np.array([p["success_rate"] for p in ppo])
-        tr = np.array([p["time_ratio_mean"] for p in ppo])
-        lr = np.array([p["length_ratio_mean"] for p in ppo])
-
-        def ms(a, fmt="{:.4f}"):
-            a = a[np.isfinite(a)]
-            if not len(a):
-                return "-"
-            return (fmt + " ± " + fmt).format(a.mean(), a.std()) if len(a) > 1 else fmt.format(a[0])
-
-        print(
-            f"| {task} | {len(rs)} | {ms(succ * 100, '{:.0f}')}% | {ms(tr)} | {ms(lr)} | "
-            f"{min(p['min_clearance'] for p in ppo):.3f} | {trk[0]['time_ratio_mean']:.4f} | "
-            f"{int(np.mean([r['timesteps'] for r in rs])):,} | {np.mean([r['wall_time_s'] for r in rs]) / 60:.1f} |"
-            if trk else f"| {task} | {len(rs)} | {ms(succ * 100, '{:.0f}')}% | {ms(tr)} | {ms(lr)} | - | - | - | - |"
-        )
-    if do_ship:
-        ship(runs)
+    ap = argparse.ArgumentParser(prog="python -m agents.summarize", description=__doc__.split("\n")[0])
+    ap.add_argument("files", nargs="+", type=Path, help="evaluation.json files of training runs")
+    ap.add_argument("--ship", action="store_true", help="copy each task's best run to agents/pretrained/")
+    args = ap.parse_args(argv)
+    groups = defaultdict(list)
+    for f in args.files:
+        try:
+            run = json.loads(f.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            ap.error(f"{f}: not a readable evaluation.json ({exc})")
+        if not isinstance(run, dict) or "evaluations" not in run:
+            ap.error(f"{f} is not a train.py evaluation.json (it has no 'evaluations'; an agents.evaluate summary?)")
+        groups[(run["task"], run.get("algo", "ppo"))].append(run)
+    print(table(groups))
+    if args.ship:
+        ship(groups)
     return 0
 
 

@@ -13,13 +13,17 @@ import math
 
 import numpy as np
 
+from .base import Agent
 from sweeper_env.env import optimum
-from sweeper_env.planner.path import Arc, Path
+from sweeper_env.pieces import Arc
+from sweeper_env.planner.path import Path
 from sweeper_env.robot import speed_limit
 
 
-class Tracker:
-    """Call :meth:`reset` with the env after ``env.reset``, then ``action = tracker(env)`` each step."""
+class Tracker(Agent):
+    """Pure pursuit of the fastest path; reads only the env's public views (pose, episode, limits)."""
+
+    kind = "tracker"
 
     def __init__(self, margin: float = 0.3, lookahead_periods: float = 1.0):
         self.margin = margin
@@ -28,29 +32,27 @@ class Tracker:
 
     def reset(self, env) -> Path:
         base = env.unwrapped
+        episode = base.episode
         scene = dataclasses.replace(base.scene, clearance=base.scene.clearance + self.margin)
-        plan = optimum.fastest(scene, base._points, base._start_heading)
+        plan = optimum.fastest(scene, list(episode.points), episode.heading)
         self.path = Path.from_dicts(plan["pieces"])
         self._samples = self.path.sample(0.25)
         seg = np.hypot(*np.diff(self._samples, axis=0).T)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
         # speed and curvature of the path at each sample, to read ahead
-        self._kappa = np.zeros(len(self._samples))
         self._vmax = np.full(len(self._samples), base.v0)
         s0 = 0.0
         for piece in self.path.pieces:
             sel = (self._s >= s0 - 1e-9) & (self._s <= s0 + piece.length + 1e-9)
             if isinstance(piece, Arc):
-                self._kappa[sel] = piece.direction / piece.radius
                 self._vmax[sel] = np.minimum(self._vmax[sel], speed_limit(piece.radius, base.v0))
             s0 += piece.length
         self._index = 0
         return self.path
 
-    def __call__(self, env) -> np.ndarray:
+    def act(self, obs, env) -> np.ndarray:
         base = env.unwrapped
-        st = base._state
-        x, y, h = st["x"], st["y"], st["heading"]
+        x, y, h = base.pose
         # progress: nearest sample ahead of the last one (the path never doubles back within a window)
         window = slice(self._index, min(self._index + 400, len(self._samples)))
         d = np.hypot(self._samples[window, 0] - x, self._samples[window, 1] - y)
@@ -76,12 +78,12 @@ class Tracker:
         return np.array([2.0 * v / base.v0 - 1.0, kappa / base.k_max], dtype=np.float64)
 
 
-def run_episode(env, tracker: Tracker, seed: int | None = None, options=None, max_steps: int = 100_000):
-    """One tracked episode; returns (final info, trajectory (N, 2))."""
-    env.reset(seed=seed, options=options)
-    tracker.reset(env)
+def run_episode(env, agent: Agent, seed: int | None = None, options=None, max_steps: int = 100_000):
+    """One episode of ``agent``; returns (final info, trajectory (N, 2))."""
+    obs, _ = env.reset(seed=seed, options=options)
+    agent.reset(env)
     for _ in range(max_steps):
-        _, _, term, trunc, info = env.step(tracker(env))
+        obs, _, term, trunc, info = env.step(agent.act(obs, env))
         if term or trunc:
             return info, np.array(env.unwrapped.trail)
     raise RuntimeError("episode did not end")

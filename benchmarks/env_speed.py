@@ -93,7 +93,7 @@ def main() -> None:
     pts = np.random.default_rng(1).uniform(0, 800, (5000, 2))
     t = time.perf_counter()
     for x, y in pts:
-        env._distance_to_go(x, y, 0)
+        env.episode.distance_to_go.at(x, y, 0)
     shaping_us = (time.perf_counter() - t) / len(pts) * 1e6
     step_us = 1e6 / rows[2][1]
     print(f"reward shaping: {shaping_us:.2f} us a step = {100 * shaping_us / step_us:.1f}% of a flat step")

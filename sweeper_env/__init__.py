@@ -1,10 +1,18 @@
 """sweeper-env: obstacle avoidance under turning constraints, with an exact analytic planner as yardstick.
 
-Importing the package registers ``sweeper_env/Sweeper-v0`` with Gymnasium.
+Importing the package registers ``sweeper_env/Sweeper-v0`` (every option free, the strict rules by default)
+and one id per task with the configuration the shipped agents were trained with (the speed limiter on):
+``sweeper_env/SweeperOA-v0``, ``SweeperOB-v0``, ``SweeperOC-v0``, ``SweeperTour-v0``, ``SweeperRandom-v0``.
 """
 
 from gymnasium.envs.registration import register
 
+from sweeper_env.tasks import TASKS
+
 __version__ = "0.1.0"
 
-register(id="sweeper_env/Sweeper-v0", entry_point="sweeper_env.env.sweeper:SweeperEnv")
+ENTRY_POINT = "sweeper_env.env.sweeper:SweeperEnv"
+
+register(id="sweeper_env/Sweeper-v0", entry_point=ENTRY_POINT)
+for _task in TASKS.values():
+    register(id=_task.env_id, entry_point=ENTRY_POINT, kwargs={"task": _task.name, "speed_limiter": True})

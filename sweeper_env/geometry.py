@@ -177,15 +177,22 @@ def _inside_polygons(points: np.ndarray, scene) -> np.ndarray:
     return inside
 
 
+def _minimum_at_columns(out: np.ndarray, scene, centre_distances) -> None:
+    """Fold the scene's discs into ``out`` (M, n_obstacles): distance to a disc is that to its centre - r."""
+    centers, radii, owner = scene.disc_arrays
+    if len(owner):
+        d = np.maximum(centre_distances(centers) - radii[None], 0.0)
+        for k, o in enumerate(owner):
+            np.minimum(out[:, o], d[:, k], out=out[:, o])
+
+
 def points_to_obstacles(scene, points: np.ndarray) -> np.ndarray:
     """Exact distance (N, n_obstacles) from each point to each obstacle; 0 inside."""
     points = np.asarray(points, float).reshape(-1, 2)
     starts, ends, _ = scene.edges
     out = _reduce_edges(point_segment_distance(points[:, None], starts[None], ends[None]), scene)
     out[_inside_polygons(points, scene)] = 0.0
-    centers, radii, idx = scene.disc_arrays
-    if len(idx):
-        out[:, idx] = np.maximum(norm(points[:, None] - centers[None]) - radii[None], 0.0)
+    _minimum_at_columns(out, scene, lambda centers: norm(points[:, None] - centers[None]))
     return out
 
 
@@ -195,10 +202,7 @@ def segments_to_obstacles(scene, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     starts, ends, _ = scene.edges
     out = _reduce_edges(segment_segment_distance(a[:, None], b[:, None], starts[None], ends[None]), scene)
     out[_inside_polygons(a, scene)] = 0.0
-    centers, radii, idx = scene.disc_arrays
-    if len(idx):
-        d = point_segment_distance(centers[None], a[:, None], b[:, None])
-        out[:, idx] = np.maximum(d - radii[None], 0.0)
+    _minimum_at_columns(out, scene, lambda centers: point_segment_distance(centers[None], a[:, None], b[:, None]))
     return out
 
 
@@ -214,10 +218,8 @@ def arcs_to_obstacles(scene, center, radius, start, sweep_signed) -> np.ndarray:
     )
     out = _reduce_edges(d, scene)
     out[_inside_polygons(arc_point(center, radius, start), scene)] = 0.0
-    centers, radii, idx = scene.disc_arrays
-    if len(idx):
-        dc = point_arc_distance(centers[None], center[:, None], radius[:, None], start[:, None], sweep_signed[:, None])
-        out[:, idx] = np.maximum(dc - radii[None], 0.0)
+    _minimum_at_columns(out, scene, lambda centers: point_arc_distance(
+        centers[None], center[:, None], radius[:, None], start[:, None], sweep_signed[:, None]))
     return out
 
 
@@ -229,14 +231,10 @@ def _scene_arrays(scene):
     cache = scene.__dict__.get("_geometry_arrays")
     if cache is None:
         starts, ends, owner = scene.edges
-        lo = np.array([o.vertices.min(0) if hasattr(o, "vertices") else o.center - o.radius for o in scene.obstacles]).reshape(-1, 2)
-        hi = np.array([o.vertices.max(0) if hasattr(o, "vertices") else o.center + o.radius for o in scene.obstacles]).reshape(-1, 2)
-        is_disc = np.array([not hasattr(o, "vertices") for o in scene.obstacles], bool)
-        centers, radii, disc_idx = scene.disc_arrays
-        disc_of = np.full(len(scene.obstacles), -1)
-        disc_of[disc_idx] = np.arange(len(disc_idx))
+        lo, hi = scene.bounding_boxes
+        centers, radii, disc_owner = scene.disc_arrays
         firsts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else np.zeros(0, int)
-        cache = (lo, hi, is_disc, starts, ends, owner, centers, radii, disc_of, firsts)
+        cache = (lo, hi, starts, ends, owner, centers, radii, disc_owner, firsts)
         scene.__dict__["_geometry_arrays"] = cache  # the scene is frozen; this is a derived cache
     return cache
 
@@ -246,7 +244,7 @@ def _inside_candidates(scene, points, i, e):
 
     Pairs come grouped by item then edge, so each (item, polygon) group is contiguous.
     """
-    _, _, _, starts, ends, owner, _, _, _, _ = _scene_arrays(scene)
+    _, _, starts, ends, owner, _, _, _, _ = _scene_arrays(scene)
     if not len(i):
         return np.zeros(0, int)
     s, t = starts[e], ends[e]
@@ -258,11 +256,11 @@ def _inside_candidates(scene, points, i, e):
 
 def _broadphase(scene, lo, hi, cutoff):
     """Candidate pairs: (item, edge) for polygon edges and (item, disc) whose boxes come within ``cutoff``."""
-    olo, ohi, is_disc, _, _, owner, _, _, disc_of, _ = _scene_arrays(scene)
+    olo, ohi, _, _, owner, _, _, disc_owner, _ = _scene_arrays(scene)
     near = np.all(lo[:, None] <= ohi[None] + cutoff, axis=2) & np.all(hi[:, None] >= olo[None] - cutoff, axis=2)
     item_e, edge = np.nonzero(near[:, owner]) if len(owner) else (np.zeros(0, int), np.zeros(0, int))
-    item_d, obst = np.nonzero(near & is_disc[None])
-    return item_e, edge, item_d, disc_of[obst]
+    item_d, disc = np.nonzero(near[:, disc_owner]) if len(disc_owner) else (np.zeros(0, int), np.zeros(0, int))
+    return item_e, edge, item_d, disc
 
 
 def _point_segment_dist2(px, py, ax, ay, dx, dy, inv_len2):
@@ -300,7 +298,7 @@ def min_clearance_segments(scene, a, b, cutoff):
     out = np.full(len(a), np.inf)
     if not len(a) or not scene.obstacles:
         return out
-    _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
+    _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
     if len(i):
         np.minimum.at(out, i, _segment_pair_distance(a[i], b[i], starts[e], ends[e]))
@@ -352,7 +350,7 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
     out = np.full(n, np.inf)
     if not n or not scene.obstacles:
         return out
-    _, _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
+    _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, center - radius[:, None], center + radius[:, None], cutoff)
     if len(i):
         d = _arc_pair_distance(center[i, 0], center[i, 1], radius[i], start[i], sweep_signed[i], starts[e], ends[e])

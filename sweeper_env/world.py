@@ -14,7 +14,7 @@ import numpy as np
 import pymunk
 
 from sweeper_env import geometry
-from sweeper_env.planner.path import Arc, Line
+from sweeper_env.pieces import Arc, Line
 from sweeper_env.scene import Scene
 
 OBSTACLE = 0b01
@@ -31,13 +31,10 @@ class World:
         self.space = pymunk.Space()
         body = self.space.static_body
         for index, o in enumerate(scene.obstacles):
-            if hasattr(o, "vertices"):
-                shape = pymunk.Poly(body, [tuple(v) for v in o.vertices])
-            else:
-                shape = pymunk.Circle(body, float(o.radius), tuple(o.center))
-            shape.filter = pymunk.ShapeFilter(categories=OBSTACLE)
-            shape.obstacle_index = index
-            self.space.add(shape)
+            for shape in o.pymunk_shapes(body):
+                shape.filter = pymunk.ShapeFilter(categories=OBSTACLE)
+                shape.obstacle_index = index
+                self.space.add(shape)
         x0, y0, x1, y1 = scene.bounds
         corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
         for a, b in zip(corners, corners[1:] + corners[:1]):
@@ -109,7 +106,7 @@ class World:
 
     def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float) -> np.ndarray:
         """Ranges (n_rays,) to the first obstacle or wall along each ray, all rays at once (numpy)."""
-        angles = heading_rad + _ray_offsets(n_rays, fov_rad)
+        angles = heading_rad + ray_offsets(n_rays, fov_rad)
         dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
         # rays p + t (dx, dy) against segments a + s d, by 2-D cross products; parallel pairs never hit
         # only segments whose box comes within range can be hit
@@ -139,7 +136,7 @@ class World:
     def lidar_pymunk(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float) -> np.ndarray:
         """The same ranges from Pymunk's one-ray-at-a-time queries (the reference :meth:`lidar` is tested on)."""
         out = np.full(n_rays, float(max_range))
-        for k, a in enumerate(heading_rad + _ray_offsets(n_rays, fov_rad)):
+        for k, a in enumerate(heading_rad + ray_offsets(n_rays, fov_rad)):
             end = (x + max_range * math.cos(a), y + max_range * math.sin(a))
             hit = self.space.segment_query_first((x, y), end, 0.0, _EVERYTHING)
             if hit is not None:
@@ -148,7 +145,7 @@ class World:
 
 
 @lru_cache(maxsize=32)
-def _ray_offsets(n_rays: int, fov_rad: float) -> np.ndarray:
+def ray_offsets(n_rays: int, fov_rad: float) -> np.ndarray:
     """Ray angles relative to the heading: evenly over the field of view (a full circle has no repeat)."""
     if fov_rad >= 2 * math.pi - 1e-9:
         return np.linspace(-math.pi, math.pi, n_rays, endpoint=False)

@@ -14,12 +14,14 @@ from scipy.sparse.csgraph import dijkstra
 
 
 def shapely_obstacles(scene):
+    """Each obstacle's convex polygon part (shapely) and disc parts, from its raw boundary data."""
     out = []
     for o in scene.obstacles:
-        if hasattr(o, "vertices"):
-            out.append(("polygon", shapely.Polygon(o.vertices)))
-        else:
-            out.append(("circle", (np.asarray(o.center), o.radius)))
+        starts, _ = o.edges()
+        if len(starts):
+            out.append(("polygon", shapely.Polygon(starts)))
+        for c, r in zip(*o.discs()):
+            out.append(("circle", (np.asarray(c), float(r))))
     return out
 
 
@@ -52,8 +54,9 @@ def inflated_polygon(obstacle, clearance: float, n: int, outer: bool) -> np.ndar
 
     Arcs are replaced by chords (inscribed) or by tangent segments at radius r / cos(half step) (circumscribed).
     """
-    if hasattr(obstacle, "vertices"):
-        v = np.asarray(obstacle.vertices, float)
+    starts, _ = obstacle.edges()
+    if len(starts):
+        v = np.asarray(starts, float)
         e = np.roll(v, -1, 0) - v
         normal = np.arctan2(-e[:, 0], e[:, 1])
         pts = []
@@ -72,11 +75,12 @@ def inflated_polygon(obstacle, clearance: float, n: int, outer: bool) -> np.ndar
             else:
                 pts.append(v[i] + r * np.stack([np.cos(ang), np.sin(ang)], 1))
         return np.concatenate(pts)
-    r = obstacle.radius + clearance
+    (center,), (radius,) = obstacle.discs()
+    r = radius + clearance
     ang = np.linspace(0, 2 * np.pi, n, endpoint=False)
     if outer:
         r = r / np.cos(np.pi / n)
-    return np.asarray(obstacle.center) + r * np.stack([np.cos(ang), np.sin(ang)], 1)
+    return np.asarray(center) + r * np.stack([np.cos(ang), np.sin(ang)], 1)
 
 
 class VisibilityBound:

@@ -247,7 +247,7 @@ def test_time_limit_truncates():
         if term or trunc:
             break
     assert trunc and not term and info["cause"] == "time_limit"
-    assert info["elapsed_time"] == pytest.approx(env.time_limit, abs=env.dt)
+    assert info["elapsed_time"] == pytest.approx(env.episode.time_limit, abs=env.dt)
 
 
 def test_pickle_round_trip_steps_identically():

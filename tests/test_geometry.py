@@ -5,6 +5,7 @@ import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from independent import shapely_obstacles
 from sweeper_env import geometry
 
 coord = st.floats(-50, 50, allow_nan=False)
@@ -63,9 +64,10 @@ def test_scene_distances_match_shapely(scene):
     rng = np.random.default_rng(1)
     pts = rng.uniform(0, 800, (500, 2))
     d = scene.obstacle_distances(pts)
-    for k, o in enumerate(scene.obstacles):
-        if hasattr(o, "vertices"):
-            ref = shapely.distance(shapely.Polygon(o.vertices), shapely.points(pts))
+    for k, (kind, shape) in enumerate(shapely_obstacles(scene)):
+        if kind == "polygon":
+            ref = shapely.distance(shape, shapely.points(pts))
         else:
-            ref = np.maximum(np.hypot(*(pts - o.center).T) - o.radius, 0)
+            center, radius = shape
+            ref = np.maximum(np.hypot(*(pts - center).T) - radius, 0)
         assert np.allclose(d[:, k], ref, atol=1e-9)

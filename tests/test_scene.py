@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from sweeper_env.scene import SceneError, default_scene, load_scene, scene_from_dict
+from sweeper_env.scene import Polygon, SceneError, default_scene, load_scene, scene_from_dict
 
 
 def base():
@@ -16,7 +16,7 @@ def test_default_scene_has_the_twelve_obstacles_of_the_table(scene):
     assert scene.clearance == 10 and scene.min_turn_radius == 10 and scene.max_speed == 5
     assert [tuple(scene.point(k)) for k in "OABC"] == [(0, 0), (300, 300), (100, 700), (700, 640)]
     # polygons come out counter-clockwise
-    for p in scene.polygons:
+    for p in (o for o in scene.obstacles if isinstance(o, Polygon)):
         v = p.vertices
         assert 0.5 * np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]) > 0
 
@@ -46,7 +46,7 @@ def test_clockwise_polygon_is_accepted_and_reoriented():
     data = base()
     data["obstacles"][0]["vertices"] = [[10, 10], [30, 30], [30, 10]]
     scene = scene_from_dict(data)
-    v = scene.polygons[0].vertices
+    v = scene.obstacles[0].vertices
     e1, e2 = v[1] - v[0], v[2] - v[1]
     assert e1[0] * e2[1] - e1[1] * e2[0] > 0
 

@@ -32,10 +32,7 @@ def _code_key() -> str:
 
 
 def _scene_key(scene: Scene) -> str:
-    parts = [_code_key(), repr(scene.bounds), repr(scene.clearance), repr(scene.max_speed), repr(scene.min_turn_radius)]
-    for o in scene.obstacles:
-        parts.append(repr(np.round(o.vertices, 12).tolist()) if hasattr(o, "vertices") else repr((o.center.tolist(), o.radius)))
-    return hashlib.sha256("|".join(parts).encode()).hexdigest()[:16]
+    return hashlib.sha256(repr((_code_key(), scene.cache_key())).encode()).hexdigest()[:16]
 
 
 def _cache_dir() -> FilePath | None:

@@ -7,15 +7,18 @@ import os
 
 import numpy as np
 
-from sweeper_env.planner.plot import margin_outline
-
 SIZE = 600
 
 
 class Renderer:
     def __init__(self, scene, mode: str, fps: int):
         os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-        import pygame
+        try:
+            import pygame
+        except ImportError:
+            from gymnasium.error import DependencyNotInstalled
+
+            raise DependencyNotInstalled('pygame is not installed: pip install "sweeper-env[render]"') from None
 
         self.pg = pygame
         self.scene = scene
@@ -25,8 +28,7 @@ class Renderer:
         self.scale = SIZE / max(x1 - x0, y1 - y0)
         self.origin = (x0, y0)
         if mode == "human":
-            pygame.init()
-            pygame.display.init()
+            pygame.display.init()  # the display only: pygame.init() would also open audio (ALSA noise headless)
             self.screen = pygame.display.set_mode((SIZE, SIZE))
             self.clock = pygame.time.Clock()
         else:
@@ -42,38 +44,33 @@ class Renderer:
         surf = pg.Surface((SIZE, SIZE))
         surf.fill((255, 255, 255))
         for o in self.scene.obstacles:
-            pg.draw.polygon(surf, (243, 217, 217), [self._xy(p) for p in margin_outline(o, self.scene.clearance)])
+            pg.draw.polygon(surf, (243, 217, 217), [self._xy(p) for p in o.outline(self.scene.clearance)])
         for o in self.scene.obstacles:
-            if hasattr(o, "vertices"):
-                pg.draw.polygon(surf, (85, 85, 85), [self._xy(p) for p in o.vertices])
-            else:
-                pg.draw.circle(surf, (85, 85, 85), self._xy(o.center), int(round(o.radius * self.scale)))
+            pg.draw.polygon(surf, (85, 85, 85), [self._xy(p) for p in o.outline()])
         return surf
 
-    def draw(self, env, path):
+    def draw(self, env):
+        """Draw ``env`` (a SweeperEnv after reset) through its public views: pose, trail, episode, lidar."""
         pg = self.pg
         c = self.canvas
         c.blit(self.background, (0, 0))
-        if path is not None:
-            pts = [self._xy(p) for p in path.sample(4.0)]
-            if len(pts) > 1:
-                pg.draw.lines(c, (80, 140, 230), False, pts, 1)
-        for t in env.targets:
+        episode = env.episode
+        pts = [self._xy(p) for p in episode.shortest.sample(4.0)]
+        if len(pts) > 1:
+            pg.draw.lines(c, (80, 140, 230), False, pts, 1)
+        for t in episode.targets:
             pg.draw.circle(c, (40, 160, 60), self._xy(t), 4)
-        st = env._state
-        if st is not None:
-            if len(env.trail) > 1:
-                pg.draw.lines(c, (230, 120, 30), False, [self._xy(p) for p in env.trail], 2)
-            x, y, h = st["x"], st["y"], st["heading"]
-            if env.n_rays:
-                ranges = env.world.lidar(x, y, h, env.n_rays, env.lidar_range, env.lidar_fov)
-                from sweeper_env.world import _ray_offsets
-
-                for r, a in zip(ranges, h + _ray_offsets(env.n_rays, env.lidar_fov)):
-                    pg.draw.line(c, (200, 200, 120), self._xy((x, y)), self._xy((x + r * math.cos(a), y + r * math.sin(a))), 1)
-            pg.draw.circle(c, (200, 40, 40), self._xy((x, y)), 5)
-            nose = (x + 12 * math.cos(h), y + 12 * math.sin(h))
-            pg.draw.line(c, (200, 40, 40), self._xy((x, y)), self._xy(nose), 2)
+        trail = env.trail
+        if len(trail) > 1:
+            pg.draw.lines(c, (230, 120, 30), False, [self._xy(p) for p in trail], 2)
+        x, y, h = env.pose
+        offsets, _ = env.lidar_geometry
+        if len(offsets):
+            for r, a in zip(env.lidar_ranges(), h + offsets):
+                pg.draw.line(c, (200, 200, 120), self._xy((x, y)), self._xy((x + r * math.cos(a), y + r * math.sin(a))), 1)
+        pg.draw.circle(c, (200, 40, 40), self._xy((x, y)), 5)
+        nose = (x + 12 * math.cos(h), y + 12 * math.sin(h))
+        pg.draw.line(c, (200, 40, 40), self._xy((x, y)), self._xy(nose), 2)
         if self.mode == "human":
             self.screen.blit(c, (0, 0))
             pg.event.pump()

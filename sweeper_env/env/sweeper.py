@@ -13,14 +13,20 @@ from gymnasium import spaces
 
 from sweeper_env import geometry
 from sweeper_env.env import optimum
-from sweeper_env.planner import PlanningError, planner_for, task_points
+from sweeper_env.env.episode import Command, Episode, Motion, RobotState
+from sweeper_env.env.observation import Observation, default_parts
+from sweeper_env.pieces import Line, inside_bounds, motion_piece
+from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.field import TourDistance
-from sweeper_env.planner.path import Arc, Line
 from sweeper_env.robot import integrate, speed_limit
 from sweeper_env.scene import Scene, SceneError, default_scene, load_scene
-from sweeper_env.world import World
+from sweeper_env.tasks import get_task, task_points
+from sweeper_env.world import World, ray_offsets
 
-TASKS = ("O-A", "O-B", "O-C", "O-A-B-C-O", "random")
+#: Starts and goals of the random task are at least this far apart.
+MIN_RANDOM_SEPARATION = 50.0
+#: Tries before random-task sampling gives up on a scene (it then names the scene's problem).
+MAX_DRAWS = 1000
 
 
 class SweeperEnv(gym.Env):
@@ -33,21 +39,43 @@ class SweeperEnv(gym.Env):
     rolls over above v(rho) = 5 / (1 + exp(10 - 0.1 rho^2)). An exact planner gives the optimum for every
     start, so ``info`` reports how far from it the episode was.
 
+    ## Arguments
+
+    | option | default | meaning |
+    |---|---|---|
+    | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart) |
+    | `scene` | CUMCM-2012 | a `Scene` or a scene file |
+    | `obs_mode` | `"flat"` | `"flat"` (one `Box`) or `"dict"` (the same entries by name, in the same order) |
+    | `render_mode` | `None` | `"rgb_array"` (600 x 600) or `"human"` (pygame), `render_fps` 20; works with `RecordVideo` |
+    | `control_period` | `0.5` | seconds each action is held |
+    | `n_rays` | `32` | lidar rays |
+    | `lidar_range` | `200.0` | lidar range |
+    | `lidar_fov_deg` | `360.0` | lidar field of view, degrees |
+    | `goal_tolerance` | `2.0` | the goal (or waypoint) is reached when the swept motion passes this close (below 50) |
+    | `time_limit_factor` | `3.0` | truncation after this many times the shortest path's legal time (at least 1) |
+    | `terminate_on_violation` | `True` | `False`: violations add to `info["cost"]`, the episode goes on |
+    | `speed_limiter` | `False` | `True`: speeds above the rollover limit are clamped (reported as `speed_limited`) |
+    | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
+    | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
+    | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
+    | `field_spacing` | `8.0` | grid spacing of the distance-to-go field of the fixed tasks |
+    | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
+
     ## Action Space
 
-    ``Box(-1, 1, (2,))``, held for ``control_period`` seconds (default 0.5) and integrated exactly:
+    ``Box(-1, 1, (2,))``, held for ``control_period`` seconds and integrated exactly:
 
     | index | meaning | -1 | +1 |
     |---|---|---|---|
     | 0 | forward speed | 0 | 5 |
     | 1 | curvature (1 / turning radius) | -1/10 (right) | +1/10 (left, counter-clockwise) |
 
-    Actions outside [-1, 1] are clipped; NaN or infinite actions raise ``ValueError``.
+    Actions outside [-1, 1] are clipped; NaN, infinite or non-numeric actions raise ``ValueError``.
 
     ## Observation Space
 
-    ``obs_mode="flat"`` (default): one ``Box`` of ``12 + n_rays`` entries, all within [-1, 1]; ``"dict"``:
-    the same as named entries.
+    ``obs_mode="flat"`` (default): one ``Box`` of ``12 + n_rays`` entries; ``"dict"``: the same as named
+    entries. The parts, in order (:func:`sweeper_env.env.observation.default_parts`):
 
     | entries | name | meaning |
     |---|---|---|
@@ -69,16 +97,16 @@ class SweeperEnv(gym.Env):
 
     ## Starting State
 
-    The task's start (O) with zero speed; heading: the first heading of the planner's fastest path
-    (``start_heading=None``), uniform over headings whose first 10 units are legal (``"random"``), or a
-    number in radians. ``reset(options={"start": (x, y), "heading": rad, "goal": (x, y)})`` overrides them.
+    The task's start (O) with zero speed, heading as ``start_heading`` says.
+    ``reset(options={"start": (x, y), "heading": rad, "goal": (x, y)})`` overrides them.
 
     ## Episode End
 
     Terminated on reaching the goal (the last waypoint, in order, for the tour), on a collision (the swept
     motion comes closer than 10 to an obstacle), a rollover or leaving the square; with
     ``terminate_on_violation=False`` violations only add to ``info["cost"]`` (as in Safety-Gymnasium).
-    Truncated after ``time_limit_factor`` times the optimal time's upper bound (the shortest path's time).
+    Truncated after ``time_limit_factor`` times the shortest path's time. Stepping an ended episode
+    raises ``RuntimeError``: call ``reset()``.
 
     ## Version History
 
@@ -105,149 +133,177 @@ class SweeperEnv(gym.Env):
         shaping: float = 1.0,
         penalty: float | None = None,
         field_spacing: float = 8.0,
-        optimal_time: str | None = None,
+        optimal_time: str = "fastest",
     ):
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; choose one of {TASKS}")
-        if obs_mode not in ("flat", "dict"):
-            raise ValueError(f"unknown obs_mode {obs_mode!r}; use 'flat' or 'dict'")
+        self.task = get_task(task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; use one of {self.metadata['render_modes']}")
-        if task == "random":
-            start_heading = "random" if start_heading is None else start_heading
-        optimal_time = optimal_time or "fastest"
+        for name, value in (("control_period", control_period), ("lidar_range", lidar_range),
+                            ("goal_tolerance", goal_tolerance), ("field_spacing", field_spacing)):
+            _require_number(name, value, positive=True)
+        _require_number("time_limit_factor", time_limit_factor, minimum=1.0)
+        _require_number("shaping", shaping)
+        _require_number("lidar_fov_deg", lidar_fov_deg, positive=True)
+        if lidar_fov_deg > 360:
+            raise ValueError(f"lidar_fov_deg must be in (0, 360], got {lidar_fov_deg!r}")
+        if goal_tolerance >= MIN_RANDOM_SEPARATION:
+            raise ValueError(f"goal_tolerance must be below {MIN_RANDOM_SEPARATION:g}, got {goal_tolerance!r}")
+        if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
+            raise ValueError(f"n_rays must be a non-negative integer, got {n_rays!r}")
+        for name, value in (("terminate_on_violation", terminate_on_violation), ("speed_limiter", speed_limiter)):
+            if not isinstance(value, (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {value!r}")
+        if not (start_heading is None or start_heading == "random"):
+            _require_number("start_heading", start_heading, what="None, 'random' or a heading in radians")
+        if penalty is not None:
+            _require_number("penalty", penalty, minimum=0.0)
         if optimal_time not in ("fastest", "shortest"):
             raise ValueError(f"optimal_time must be 'fastest' or 'shortest', got {optimal_time!r}")
-        for name, value in (("control_period", control_period), ("lidar_range", lidar_range),
-                            ("goal_tolerance", goal_tolerance), ("time_limit_factor", time_limit_factor),
-                            ("field_spacing", field_spacing)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if not (isinstance(n_rays, int) and n_rays >= 0):
-            raise ValueError(f"n_rays must be a non-negative integer, got {n_rays!r}")
-        if not 0 < lidar_fov_deg <= 360:
-            raise ValueError(f"lidar_fov_deg must be in (0, 360], got {lidar_fov_deg!r}")
-        if not (start_heading is None or start_heading == "random" or isinstance(start_heading, (int, float))):
-            raise ValueError(f"start_heading must be None, 'random' or radians, got {start_heading!r}")
-        if penalty is not None and not penalty >= 0:
-            raise ValueError(f"penalty must be non-negative, got {penalty!r}")
 
         self.scene = load_scene(scene) if isinstance(scene, (str, FilePath)) else (scene or default_scene())
-        self.task = task
-        self.obs_mode = obs_mode
+        if not isinstance(self.scene, Scene):
+            raise ValueError(f"scene must be a Scene, a scene file path or None, got {type(scene).__name__}")
         self.render_mode = render_mode
         self.dt = float(control_period)
-        self.n_rays = n_rays
+        self.n_rays = int(n_rays)
         self.lidar_range = float(lidar_range)
         self.lidar_fov = math.radians(lidar_fov_deg)
         self.goal_tolerance = float(goal_tolerance)
         self.time_limit_factor = float(time_limit_factor)
-        self.terminate_on_violation = terminate_on_violation
-        self.speed_limiter = speed_limiter
-        self.start_heading = start_heading
+        self.terminate_on_violation = bool(terminate_on_violation)
+        self.speed_limiter = bool(speed_limiter)
+        self.start_heading = ("random" if self.task.random else None) if start_heading is None else start_heading
         self.shaping = float(shaping)
-        self.optimal_time_kind = optimal_time
+        self.penalty = None if penalty is None else float(penalty)
         self.field_spacing = float(field_spacing)
+        self.optimal_time_kind = optimal_time
         self.v0 = self.scene.max_speed
         self.k_max = 1.0 / self.scene.min_turn_radius
         x0, y0, x1, y1 = self.scene.bounds
-        self._diag = math.hypot(x1 - x0, y1 - y0)
+        self.diagonal = math.hypot(x1 - x0, y1 - y0)
         self.planner = planner_for(self.scene)
-        self.points = None if task == "random" else [np.asarray(p, float) for p in task_points(self.scene, task)]
-        self._tour_distance = None
-        if self.points is not None:
-            self._tour_distance = _tour_distance(self.scene, tuple(map(tuple, self.points)), self.field_spacing)
-        # None: one more than the episode's time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a
-        # failure at most d0/v0 - penalty, so every success beats every failure from the same start.
-        self.penalty = penalty
+        self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        entries = {
-            "position": 2, "heading": 2, "speed": 1, "curvature": 1, "speed_limit": 1, "goal": 5, "lidar": n_rays,
-        }
-        low = {"lidar": 0.0, "speed": 0.0, "speed_limit": 0.0}
-        if obs_mode == "flat":
-            size = sum(entries.values())
-            lo = np.concatenate([np.full(n, low.get(k, -1.0)) for k, n in entries.items()]).astype(np.float32)
-            self.observation_space = spaces.Box(lo, np.ones(size, np.float32), dtype=np.float32)
-        else:
-            self.observation_space = spaces.Dict(
-                {k: spaces.Box(low.get(k, -1.0), 1.0, (n,), np.float32) for k, n in entries.items()}
-            )
+        self.observation = Observation(default_parts(self.n_rays), obs_mode)
+        self.observation_space = self.observation.space
         self.world: World | None = None
+        self._episode: Episode | None = None
+        self._state: RobotState | None = None
+        self._potential = 0.0
+        self._trail: list[tuple[float, float]] = []
         self._renderer = None
-        self._state = None
+
+    # -- read-only views for agents, renderers and evaluation --------------------------------------------
+
+    @property
+    def episode(self) -> Episode:
+        """What this episode's reset decided (start, targets, heading, limits, shortest path, optimum)."""
+        if self._episode is None:
+            raise RuntimeError("no episode yet: call reset()")
+        return self._episode
+
+    @property
+    def state(self) -> RobotState:
+        """The robot's state now (a copy would cost a step; treat it as read-only)."""
+        if self._state is None:
+            raise RuntimeError("no episode yet: call reset()")
+        return self._state
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, heading in radians) of the robot now."""
+        return self.state.x, self.state.y, self.state.heading
+
+    @property
+    def trail(self) -> list[tuple[float, float]]:
+        """The robot's positions at every step of this episode, the start first."""
+        return list(self._trail)
+
+    @property
+    def optimum(self) -> dict:
+        """The fastest path of this episode (its time, length, start heading and pieces)."""
+        return self.episode.optimum
+
+    @property
+    def lidar_geometry(self) -> tuple[np.ndarray, float]:
+        """(ray angles relative to the heading, range) of the lidar."""
+        return ray_offsets(self.n_rays, self.lidar_fov), self.lidar_range
+
+    def lidar_ranges(self) -> np.ndarray:
+        """Ranges (n_rays,) to the first obstacle or wall along each ray from the robot's pose."""
+        x, y, h = self.pose
+        return self.world.lidar(x, y, h, self.n_rays, self.lidar_range, self.lidar_fov)
 
     # -- episode --------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
+        self.world = World(self.scene)  # rebuilt every reset, so nothing carries over between episodes
+        self._episode = self._make_episode(dict(options or {}))
+        start = self._episode.start
+        x, y = float(start[0]), float(start[1])
+        here = self.world.clearance(x, y)
+        self._state = RobotState(x, y, self._episode.heading, clearance=here, min_clearance=here)
+        self._potential = self._episode.distance_to_go.at(x, y, 0)
+        self._trail = [(x, y)]
+        info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": self._state.min_clearance, "cost": 0.0,
+                "start": (x, y), "start_heading": self._episode.heading, "goal": tuple(self._episode.goal)}
+        if self.render_mode == "human":
+            self.render()
+        return self.observation.observe(self), info
+
+    def _make_episode(self, options: dict) -> Episode:
         unknown = set(options) - {"start", "heading", "goal"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; use 'start', 'heading', 'goal'")
-        self.world = World(self.scene)  # rebuilt every reset, so nothing carries over between episodes
-        if self.points is not None:
-            points = list(self.points)
+        points = list(self.task_points) if self.task_points is not None else None
+        start = self.scene.check_point(options["start"], "start") if "start" in options else None
+        goal = self.scene.check_point(options["goal"], "goal") if "goal" in options else None
+        if points is None:
+            points = self._random_points(start, goal)
         else:
-            points = self._random_task()
-        if "start" in options:
-            points[0] = self.scene.check_point(options["start"], "start")
-        if "goal" in options:
-            goal = self.scene.check_point(options["goal"], "goal")
-            points = [points[0], goal] if len(points) == 2 or self.points is None else points[:-1] + [goal]
+            points[0] = points[0] if start is None else start
+            points[-1] = points[-1] if goal is None else goal
         if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
-            raise ValueError("start and goal coincide")
+            raise ValueError(f"start and goal coincide at {tuple(points[0])}")
         heading = options.get("heading", self.start_heading)
-        self._optimum_heading = heading  # None: the fastest path's own heading, whose optimum is that path
         if heading == "random":
-            heading = self._random_heading(points)
+            heading, source = self._random_heading(points), "random"
         elif heading is None:
-            heading = float(optimum.fastest(self.scene, points, None)["start_heading"])
-        if self._optimum_heading is not None:
-            self._optimum_heading = heading
-        heading = float(heading)
-        if not math.isfinite(heading):
-            raise ValueError(f"heading must be finite, got {heading!r}")
-        self.targets = points[1:]
-        fixed = self.points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.points))
-        if fixed:
-            self._distance = self._tour_distance
+            heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
         else:
-            self._distance = TourDistance(self.planner.graph, points, spacing=None)  # exact: no grid to build
+            _require_number("reset option 'heading'", heading, what="a heading in radians or 'random'")
+            heading, source = math.remainder(float(heading), 2 * math.pi), "given"
         try:
             shortest = optimum.shortest(self.scene, points, heading)
         except PlanningError as exc:
             raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        self._optimal_length = shortest.length
-        self._shortest_time = shortest.duration(self.v0)
-        self._points = points
-        self._start_heading = heading
-        self.time_limit = self.time_limit_factor * self._shortest_time
-        self._penalty = self.penalty if self.penalty is not None else self.time_limit + 1.0
-        x, y = float(points[0][0]), float(points[0][1])
-        self._state = {"x": x, "y": y, "heading": heading, "speed": 0.0, "curvature": 0.0, "stage": 0,
-                       "time": 0.0, "distance": 0.0, "cost": 0.0, "min_clearance": self.world.clearance(x, y)}
-        self._dtg = self._distance_to_go(x, y, 0)
-        self.trail = [(x, y)]
-        obs = self._observation()
-        info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": self._state["min_clearance"], "cost": 0.0,
-                "start": (x, y), "start_heading": heading, "goal": tuple(self.targets[-1])}
-        if self.render_mode == "human":
-            self.render()
-        return obs, info
+        fixed = self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points))
+        if fixed:
+            distance = _tour_distance(self.scene, tuple(map(tuple, self.task_points)), self.field_spacing)
+        else:
+            distance = TourDistance(self.planner.graph, points, spacing=None)  # exact: no grid to build
+        time_limit = self.time_limit_factor * shortest.duration(self.v0)
+        # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
+        # at most d0/v0 - penalty, so every success beats every failure from the same start.
+        penalty = self.penalty if self.penalty is not None else time_limit + 1.0
+        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, shortest, distance)
 
-    def _random_task(self) -> list[np.ndarray]:
-        x0, y0, x1, y1 = self.scene.bounds
-        rng = self.np_random
-        pts = []
-        while len(pts) < 2:
-            p = rng.uniform([x0, y0], [x1, y1])
+    def _random_points(self, start, goal) -> list[np.ndarray]:
+        """The random task's start and goal: those given, the others drawn uniformly among legal points,
+        at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are)."""
+        if start is not None and goal is not None:
+            return [start, goal]
+        for _ in range(MAX_DRAWS):
+            p = self.np_random.uniform(self.scene.bounds[:2], self.scene.bounds[2:])
             if self.scene.clearance_at(p[None])[0] < self.scene.clearance:
                 continue
-            if pts and np.hypot(*(p - pts[0])) < 50.0:
-                continue
-            pts.append(p)
-        return pts
+            if start is None and goal is None:
+                start = p  # the first legal point is the start; the goal is drawn next
+            elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
+                return [start, p] if goal is None else [p, goal]
+        raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
+                         f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.scene.clearance:g}?")
 
     def _random_heading(self, points: list[np.ndarray]) -> float:
         """A heading drawn uniformly among those from which a legal path reaches the targets."""
@@ -264,134 +320,112 @@ class SweeperEnv(gym.Env):
             return h
         raise SceneError(f"no heading from start {tuple(start)} has a legal path to the targets (200 draws)")
 
-    def _distance_to_go(self, x: float, y: float, stage: int) -> float:
-        return self._distance.at(x, y, stage)
-
-    # -- step -----------------------------------------------------------------------------------------
+    # -- step: action -> motion -> state -> reward -> termination -> info ------------------------------
 
     def step(self, action):
-        if self._state is None:
-            raise RuntimeError("call reset() before step()")
-        try:
-            a0, a1 = (float(v) for v in np.ravel(action))
-        except (TypeError, ValueError):
-            raise ValueError(f"action must have 2 entries (speed, curvature), got {action!r}") from None
-        if not (math.isfinite(a0) and math.isfinite(a1)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a0, a1 = min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
-        st = self._state
+        st = self.state
+        if st.done:
+            raise RuntimeError("step() after the episode ended (terminated or truncated): call reset() first")
+        motion = self._simulate(self._apply_action(action))
+        reached_goal = self._advance(motion)
+        terms = self._reward_terms(motion, reached_goal)
+        terminated, truncated, cause = self._termination(motion, reached_goal)
+        if cause is not None and cause not in ("goal", "time_limit"):
+            terms["penalty"] = -self.episode.penalty
+        st.done = terminated or truncated
+        info = self._info(motion, terms, cause)
+        if self.render_mode == "human":
+            self.render()
+        return self.observation.observe(self), float(sum(terms.values())), terminated, truncated, info
+
+    def _apply_action(self, action) -> Command:
+        """Decode (speed, curvature) from [-1, 1]^2 and apply the rollover limit (or the limiter)."""
+        a0, a1 = _decode(action)
         speed = (a0 + 1.0) * 0.5 * self.v0
         curvature = a1 * self.k_max
         limit = speed_limit(1.0 / abs(float(curvature)), self.v0) if curvature != 0.0 else self.v0
         rollover = speed > limit * (1.0 + 1e-9)
-        limited = False
         if rollover and self.speed_limiter:
-            speed, rollover, limited = limit, False, True
-        x, y, h = st["x"], st["y"], st["heading"]
-        length = speed * self.dt
-        # Goal first: the step ends at the moment the target is reached.
-        target = self.targets[st["stage"]]
-        reach = geometry.first_within((x, y), h, curvature, length, target, self.goal_tolerance)
+            return Command(limit, curvature, limit, True, False)
+        return Command(speed, curvature, limit, False, rollover)
+
+    def _simulate(self, cmd: Command) -> Motion:
+        """Drive the command for one period, stopping where the next target is reached; check the motion."""
+        st = self.state
+        length = cmd.speed * self.dt
+        target = self.episode.targets[st.stage]
+        reach = geometry.first_within((st.x, st.y), st.heading, cmd.curvature, length, target, self.goal_tolerance)
         moved = length if reach is None else reach
-        piece = _motion_piece(x, y, h, curvature, moved)
+        piece = motion_piece(st.x, st.y, st.heading, cmd.curvature, moved)
         clearance = self.world.motion_clearance(piece) if piece is not None else math.inf
-        collision = clearance < self.scene.clearance - 1e-9
-        out_of_bounds = piece is not None and not _inside(piece, self.scene.bounds)
-        elapsed = moved / speed if speed > 0 else self.dt
-        nx, ny, nh = integrate(x, y, h, speed, curvature, elapsed) if speed > 0 else (x, y, h)
-        st.update(x=nx, y=ny, heading=nh, speed=speed, curvature=curvature)
-        st["time"] += elapsed
-        st["distance"] += moved
-        here = self.world.clearance(nx, ny)
-        st["min_clearance"] = min(st["min_clearance"], here, clearance)
-        violation = collision or rollover or out_of_bounds
-        cost = float(collision) + float(rollover) + float(out_of_bounds)
-        st["cost"] += cost
-        self.trail.append((nx, ny))
+        elapsed = moved / cmd.speed if cmd.speed > 0 else self.dt
+        end = integrate(st.x, st.y, st.heading, cmd.speed, cmd.curvature, elapsed) if cmd.speed > 0 else (st.x, st.y, st.heading)
+        return Motion(cmd, piece, moved, elapsed, clearance, reach is not None,
+                      collision=clearance < self.scene.clearance - 1e-9,
+                      out_of_bounds=piece is not None and not inside_bounds(piece, self.scene.bounds), end=end)
 
-        reached_goal = False
-        if reach is not None and not (violation and self.terminate_on_violation):
-            st["stage"] += 1
-            reached_goal = st["stage"] == len(self.targets)
-        dtg_next = 0.0 if reached_goal else self._distance_to_go(nx, ny, min(st["stage"], len(self.targets) - 1))
-        if not math.isfinite(dtg_next):  # inside a margin the exact distance has no path: never reward that
-            dtg_next = self._dtg + moved
-        terms = {"time": -elapsed, "shaping": self.shaping * (self._dtg - dtg_next) / self.v0, "penalty": 0.0}
-        self._dtg = dtg_next
-        terminated = reached_goal
-        cause = "goal" if reached_goal else None
-        if violation and self.terminate_on_violation:
-            terminated = True
-            cause = "collision" if collision else ("rollover" if rollover else "out_of_bounds")
-            terms["penalty"] = -self._penalty
-        truncated = not terminated and st["time"] >= self.time_limit - 1e-9
-        if truncated:
-            cause = "time_limit"
-        reward = float(sum(terms.values()))
-        info = {
-            "elapsed_time": st["time"], "distance": st["distance"], "clearance": here, "speed": speed,
-            "speed_limit": float(limit), "speed_limited": limited, "cost": cost, "reward_terms": terms,
-            "stage": st["stage"],
-        }
-        if terminated or truncated:
-            info.update(self._episode_summary(cause))
-        if self.render_mode == "human":
-            self.render()
-        return self._observation(), reward, bool(terminated), bool(truncated), info
+    def _advance(self, motion: Motion) -> bool:
+        """Move the robot and book the step; returns whether the last target was reached."""
+        st = self.state
+        st.x, st.y, st.heading = motion.end
+        st.speed, st.curvature = motion.command.speed, motion.command.curvature
+        st.time += motion.elapsed
+        st.distance += motion.moved
+        st.clearance = self.world.clearance(st.x, st.y)
+        st.min_clearance = min(st.min_clearance, st.clearance, motion.clearance)
+        st.cost += motion.cost
+        self._trail.append((st.x, st.y))
+        if motion.reached and not (motion.violation and self.terminate_on_violation):
+            st.stage += 1
+        return st.stage == len(self.episode.targets)
 
-    def _episode_summary(self, cause: str) -> dict:
-        st = self._state
-        success = cause == "goal"
-        if self.optimal_time_kind == "fastest":
-            best_time = optimum.fastest(self.scene, self._points, self._optimum_heading)["time"]
+    def _reward_terms(self, motion: Motion, reached_goal: bool) -> dict[str, float]:
+        """Named reward terms: time spent, potential-based shaping (the penalty is set on termination)."""
+        st = self.state
+        if reached_goal:
+            potential = 0.0
         else:
-            best_time = self._shortest_time
+            potential = self.episode.distance_to_go.at(st.x, st.y, min(st.stage, len(self.episode.targets) - 1))
+            if not math.isfinite(potential):  # inside a margin there is no path: never reward that
+                potential = self._potential + motion.moved
+        terms = {"time": -motion.elapsed, "shaping": self.shaping * (self._potential - potential) / self.v0,
+                 "penalty": 0.0}
+        self._potential = potential
+        return terms
+
+    def _termination(self, motion: Motion, reached_goal: bool) -> tuple[bool, bool, str | None]:
+        """(terminated, truncated, cause); cause None while the episode goes on."""
+        if motion.violation and self.terminate_on_violation:
+            cause = "collision" if motion.collision else ("rollover" if motion.command.rollover else "out_of_bounds")
+            return True, False, cause
+        if reached_goal:
+            return True, False, "goal"
+        if self.state.time >= self.episode.time_limit - 1e-9:
+            return False, True, "time_limit"
+        return False, False, None
+
+    def _info(self, motion: Motion, terms: dict, cause: str | None) -> dict:
+        st = self.state
+        cmd = motion.command
+        info = {"elapsed_time": st.time, "distance": st.distance, "clearance": st.clearance, "speed": cmd.speed,
+                "speed_limit": float(cmd.limit), "speed_limited": cmd.limited, "cost": motion.cost,
+                "reward_terms": terms, "stage": st.stage}
+        if cause is not None:
+            info.update(self._summary(cause))
+        return info
+
+    def _summary(self, cause: str) -> dict:
+        """The end-of-episode figures, against the optimum for this episode's start, heading and goal."""
+        st, ep = self.state, self.episode
+        success = cause == "goal"
+        best_time = ep.optimum["time"] if self.optimal_time_kind == "fastest" else ep.shortest.duration(self.v0)
         return {
-            "is_success": success, "cause": cause, "path_length": st["distance"], "path_time": st["time"],
-            "optimal_length": self._optimal_length, "optimal_time": best_time,
-            "length_ratio": st["distance"] / self._optimal_length if success else math.nan,
-            "time_ratio": st["time"] / best_time if success else math.nan,
-            "min_clearance": st["min_clearance"], "total_cost": st["cost"],
+            "is_success": success, "cause": cause, "path_length": st.distance, "path_time": st.time,
+            "optimal_length": ep.shortest.length, "optimal_time": best_time,
+            "length_ratio": st.distance / ep.shortest.length if success else math.nan,
+            "time_ratio": st.time / best_time if success else math.nan,
+            "min_clearance": st.min_clearance, "total_cost": st.cost,
         }
-
-    # -- observation ----------------------------------------------------------------------------------
-
-    def _observation(self):
-        st = self._state
-        x0, y0, x1, y1 = self.scene.bounds
-        x, y, h = st["x"], st["y"], st["heading"]
-        c, s = math.cos(h), math.sin(h)
-        target = self.targets[min(st["stage"], len(self.targets) - 1)]
-        dx, dy = target[0] - x, target[1] - y
-        k = st["curvature"]
-        limit = speed_limit(1.0 / abs(float(k)), self.v0) if k != 0.0 else self.v0
-        parts = {
-            "position": (2 * (x - x0) / (x1 - x0) - 1, 2 * (y - y0) / (y1 - y0) - 1),
-            "heading": (c, s),
-            "speed": (st["speed"] / self.v0,),
-            "curvature": (k / self.k_max,),
-            "speed_limit": (limit / self.v0,),
-            "goal": self._goal_features(c * dx + s * dy, -s * dx + c * dy),
-        }
-        lidar = self.world.lidar(x, y, h, self.n_rays, self.lidar_range, self.lidar_fov) / self.lidar_range
-        if self.obs_mode == "dict":
-            out = {k: np.clip(np.asarray(v, np.float32), self.observation_space[k].low, 1.0) for k, v in parts.items()}
-            out["lidar"] = lidar.astype(np.float32)
-            return out
-        head = [min(max(v, -1.0), 1.0) for vals in parts.values() for v in vals]  # off the square in cost mode
-        flat = np.empty(self.observation_space.shape[0], np.float32)
-        flat[: len(head)] = head
-        flat[len(head):] = lidar
-        return flat
-
-    def _goal_features(self, forward: float, left: float) -> tuple:
-        """Target in the robot frame: (forward, left, distance) / diagonal, then the bearing's cos and sin.
-
-        The bearing stays informative up close, where the scaled offsets shrink to nothing.
-        """
-        dist = math.hypot(forward, left)
-        cb, sb = (forward / dist, left / dist) if dist > 0 else (1.0, 0.0)
-        return (forward / self._diag, left / self._diag, dist / self._diag, cb, sb)
 
     # -- rendering ------------------------------------------------------------------------------------
 
@@ -403,8 +437,7 @@ class SweeperEnv(gym.Env):
             from sweeper_env.env.render import Renderer  # pygame only when rendering
 
             self._renderer = Renderer(self.scene, self.render_mode, self.metadata["render_fps"])
-        path = optimum.shortest(self.scene, self._points, self._start_heading) if self._state else None
-        return self._renderer.draw(self, path)
+        return self._renderer.draw(self)
 
     def close(self):
         if self._renderer is not None:
@@ -417,36 +450,31 @@ class SweeperEnv(gym.Env):
         return state
 
 
+def _require_number(name: str, value, positive: bool = False, minimum: float | None = None, what: str | None = None):
+    """Refuse anything but a finite real number (bools and strings included), naming the option."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    ok = ok and math.isfinite(float(value))
+    if ok and positive:
+        ok = value > 0
+    if ok and minimum is not None:
+        ok = value >= minimum
+    if not ok:
+        want = what or ("a positive number" if positive else f"a number >= {minimum:g}" if minimum is not None else "a finite number")
+        raise ValueError(f"{name} must be {want}, got {value!r}")
+
+
+def _decode(action) -> tuple[float, float]:
+    """The two action entries as floats; refuses anything else (wrong size, NaN, complex, text, bools)."""
+    a = np.asarray(action)
+    if a.dtype.kind not in "fiu" or a.size != 2:
+        raise ValueError(f"action must be 2 real numbers (speed, curvature), got {action!r}")
+    a0, a1 = (float(v) for v in a.ravel())
+    if not (math.isfinite(a0) and math.isfinite(a1)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
+
+
 @lru_cache(maxsize=16)
 def _tour_distance(scene: Scene, points: tuple, spacing: float) -> TourDistance:
     """Grid distance-to-go of a fixed task, built once per process and shared by its environments."""
     return TourDistance(planner_for(scene).graph, [np.array(p) for p in points], spacing)
-
-
-def _motion_piece(x: float, y: float, heading: float, curvature: float, length: float):
-    """The line or arc a constant curvature draws over ``length`` (None for no motion)."""
-    if length <= 0:
-        return None
-    start = np.array([x, y])
-    if curvature == 0.0:
-        return Line(start, start + length * np.array([math.cos(heading), math.sin(heading)]))
-    r = 1.0 / abs(curvature)
-    d = 1.0 if curvature > 0 else -1.0
-    center = start + d * r * np.array([-math.sin(heading), math.cos(heading)])
-    return Arc(center, r, heading - d * math.pi / 2, d * length / r)
-
-
-def _inside(piece, bounds, tol: float = 1e-9) -> bool:
-    """Whether a step's line or arc stays in the rectangle (scalar math: this runs every step)."""
-    x0, y0, x1, y1 = bounds
-    if isinstance(piece, Line):
-        pts = [(piece.start[0], piece.start[1]), (piece.end[0], piece.end[1])]
-    else:
-        cx, cy, r = piece.center[0], piece.center[1], piece.radius
-        a0, a1 = piece.start_angle, piece.start_angle + piece.sweep
-        pts = [(cx + r * math.cos(a0), cy + r * math.sin(a0)), (cx + r * math.cos(a1), cy + r * math.sin(a1))]
-        d = 1.0 if piece.sweep >= 0 else -1.0
-        for k, (ex, ey) in enumerate(((r, 0.0), (0.0, r), (-r, 0.0), (0.0, -r))):
-            if ((k * math.pi / 2 - piece.start_angle) * d) % (2 * math.pi) <= abs(piece.sweep):
-                pts.append((cx + ex, cy + ey))
-    return all(x0 - tol <= px <= x1 + tol and y0 - tol <= py <= y1 + tol for px, py in pts)

@@ -16,7 +16,8 @@ import sys
 
 import numpy as np
 
-from sweeper_env.planner.core import TASKS, Plan, Planner, PlanningError, task_points
+from sweeper_env.planner.core import Plan, Planner, PlanningError
+from sweeper_env.tasks import PAPER_TASKS, task_points
 from sweeper_env.scene import SceneError, default_scene, load_scene
 
 
@@ -34,7 +35,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="start", type=_xy, help="start point X,Y for a single query")
     p.add_argument("--to", dest="goal", type=_xy, help="goal point X,Y for a single query")
     p.add_argument("--heading", type=float, help="start heading in degrees (counter-clockwise from +x)")
-    p.add_argument("--tasks", default=",".join(TASKS), help="comma-separated task ids (default: all four)")
+    p.add_argument("--tasks", default=",".join(PAPER_TASKS), help="comma-separated task ids (default: the paper's four)")
     p.add_argument("--kinds", default="shortest,fastest", help="comma-separated: shortest, fastest, cornered")
     p.add_argument("--json", action="store_true", help="print machine-readable results instead of tables")
     p.add_argument("--plot", metavar="FILE.png", help="draw the paths over the scene")
@@ -78,7 +79,10 @@ def format_table(plans: list[Plan], scene) -> str:
 
 
 def plot(plans: list[Plan], scene, filename: str) -> None:
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError:
+        raise SceneError('--plot needs matplotlib: pip install "sweeper-env[plot]"') from None
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -110,6 +114,8 @@ def main(argv=None) -> int:
         else:
             queries = [(t, task_points(scene, t)) for t in args.tasks.split(",") if t]
         kinds = [k for k in args.kinds.split(",") if k]
+        if not kinds or not queries:
+            raise SceneError("--kinds and --tasks must each name at least one item")
         plans = plan_all(planner, queries, kinds, heading)
     except (SceneError, PlanningError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -119,7 +125,11 @@ def main(argv=None) -> int:
     else:
         print(format_table(plans, scene))
     if args.plot:
-        plot(plans, scene, args.plot)
+        try:
+            plot(plans, scene, args.plot)
+        except SceneError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
     return 0
 
 

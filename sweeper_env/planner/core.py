@@ -13,7 +13,7 @@ from sweeper_env.planner.field import DistanceField, GoalDistances, TourDistance
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
-from sweeper_env.scene import Scene, SceneError, default_scene
+from sweeper_env.scene import Scene, default_scene
 
 
 class PlanningError(ValueError):
@@ -127,15 +127,4 @@ def planner_for(scene: Scene) -> Planner:
     return Planner(scene)
 
 
-TASKS = {"O-A": "OA", "O-B": "OB", "O-C": "OC", "O-A-B-C-O": "OABCO"}
-
-
-def task_points(scene: Scene, task: str) -> list[np.ndarray]:
-    """The named points of a task id such as ``"O-A"`` or ``"O-A-B-C-O"``."""
-    names = task.split("-")
-    if len(names) < 2:
-        raise SceneError(f"task {task!r} must name at least two points, like 'O-A'")
-    return [scene.point(n) for n in names]
-
-
-__all__ = ["Plan", "Planner", "PlanningError", "planner_for", "task_points", "TASKS"]
+__all__ = ["Plan", "Planner", "PlanningError", "planner_for"]

@@ -65,11 +65,7 @@ class _Keep:
         piece = self._piece(x)
         if self.target >= self.n_obstacles:
             return np.array([_wall_slack(piece, self.scene.bounds, self.target - self.n_obstacles)[0]])
-        t, near = _closest_on_piece(piece, self.scene, self.target)
-        p = piece.point_at(np.array([t * piece.length]))[0]
-        d = math.hypot(*(p - near))
-        if not hasattr(self.scene.obstacles[self.target], "vertices"):
-            d = math.hypot(*(p - self.scene.obstacles[self.target].center)) - self.scene.obstacles[self.target].radius
+        d, _, _ = _closest_pair(piece, self.scene.obstacles[self.target])
         return np.array([d - self.scene.clearance - MARGIN])
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
@@ -80,7 +76,7 @@ class _Keep:
             _, J = self.chain.point_jacobian(x, self.tag, t)
             axis, sign = side % 2, (1.0 if side < 2 else -1.0)  # walls: xmin, ymin (>=), xmax, ymax (<=)
             return (sign * J[axis])[None]
-        t, near = _closest_on_piece(piece, self.scene, self.target)
+        _, t, near = _closest_pair(piece, self.scene.obstacles[self.target])
         p, J = self.chain.point_jacobian(x, self.tag, t)
         n = p - near
         length = math.hypot(*n)
@@ -89,40 +85,40 @@ class _Keep:
         return ((n / length) @ J)[None]
 
 
-def _closest_on_piece(piece, scene, target: int) -> tuple[float, np.ndarray]:
-    """(fraction along ``piece``, obstacle point) of the closest pair between a piece and one obstacle.
+def _closest_pair(piece, obstacle) -> tuple[float, float, np.ndarray]:
+    """(distance, fraction along ``piece``, obstacle point) of the closest pair of a piece and an obstacle.
 
-    Exact by candidates: the closest pair of a line or arc and a segment has one end at an end point of
-    either, or (an arc) on the perpendicular from the arc's centre to the segment.
+    Exact by candidates wherever the two do not cross: the closest pair of a line or arc and a segment has
+    one end at an end point of either, or (an arc) on the perpendicular from the arc's centre to the
+    segment; a disc's is on the line from its centre to the piece's point nearest it.
     """
-    obstacle = scene.obstacles[target]
     cand = []  # (distance, fraction along the piece, obstacle point)
-    if not hasattr(obstacle, "vertices"):
-        t = _nearest_fraction(piece, obstacle.center)
-        p = piece.point_at(np.array([t * piece.length]))[0]
-        return t, _nearest_obstacle_point(obstacle, p)
-    for t in (0.0, 1.0):  # the piece's end points
-        p = piece.point_at(np.array([t * piece.length]))[0]
-        q = _nearest_obstacle_point(obstacle, p)
-        cand.append((math.hypot(*(p - q)), t, q))
-    for v in obstacle.vertices:  # the obstacle's corners
-        t = _nearest_fraction(piece, v)
-        p = piece.point_at(np.array([t * piece.length]))[0]
-        cand.append((math.hypot(*(p - v)), t, v))
-    if isinstance(piece, Arc) and piece.length > 0:
-        a = obstacle.vertices
-        for e0, e1 in zip(a, np.roll(a, -1, axis=0)):
-            ab = e1 - e0
-            u = float(np.dot(piece.center - e0, ab) / np.dot(ab, ab))
-            if 0.0 <= u <= 1.0:
+
+    def at(t):
+        return piece.point_at(np.array([t * piece.length]))[0]
+
+    starts, ends = obstacle.edges()
+    if len(starts):
+        for t in (0.0, 1.0):  # the piece's end points
+            q = obstacle.nearest_point(at(t))
+            cand.append((math.hypot(*(at(t) - q)), t, q))
+        for v in starts:  # the polygon's corners
+            t = _nearest_fraction(piece, v)
+            cand.append((math.hypot(*(at(t) - v)), t, v))
+        if isinstance(piece, Arc) and piece.length > 0:
+            for e0, e1 in zip(starts, ends):
+                ab = e1 - e0
+                u = float(np.dot(piece.center - e0, ab) / np.dot(ab, ab))
                 foot = e0 + u * ab
                 along = ((math.atan2(*(foot - piece.center)[::-1]) - piece.start_angle) * piece.direction) % TWO_PI
-                if along <= abs(piece.sweep):
+                if 0.0 <= u <= 1.0 and along <= abs(piece.sweep):
                     t = along / abs(piece.sweep)
-                    p = piece.point_at(np.array([t * piece.length]))[0]
-                    cand.append((math.hypot(*(p - foot)), t, foot))
-    _, t, q = min(cand, key=lambda c: c[0])
-    return t, q
+                    cand.append((math.hypot(*(at(t) - foot)), t, foot))
+    for c, r in zip(*obstacle.discs()):
+        t = _nearest_fraction(piece, c)
+        v = at(t) - c
+        cand.append((math.hypot(*v) - r, t, c + r * v / max(math.hypot(*v), 1e-300)))
+    return min(cand, key=lambda item: item[0])
 
 
 def _nearest_fraction(piece, point: np.ndarray) -> float:
@@ -138,17 +134,6 @@ def _nearest_fraction(piece, point: np.ndarray) -> float:
         return along / span
     ends = piece.point_at(np.array([0.0, piece.length]))
     return 0.0 if math.hypot(*(ends[0] - point)) <= math.hypot(*(ends[1] - point)) else 1.0
-
-
-def _nearest_obstacle_point(obstacle, p: np.ndarray) -> np.ndarray:
-    if not hasattr(obstacle, "vertices"):
-        v = p - obstacle.center
-        return obstacle.center + obstacle.radius * v / max(math.hypot(*v), 1e-300)
-    a = obstacle.vertices
-    ab = np.roll(a, -1, axis=0) - a
-    t = np.clip(np.sum((p - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-    q = a + t[:, None] * ab
-    return q[int(np.argmin(np.hypot(*(q - p).T)))]
 
 
 def _wall_slack(piece, bounds, side: int) -> tuple[float, float]:

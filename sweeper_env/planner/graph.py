@@ -64,24 +64,14 @@ class TangentGraph:
         self.scene = scene
         centers, radii, owner, cone_start, cone_width = [], [], [], [], []
         for index, obstacle in enumerate(scene.obstacles):
-            if hasattr(obstacle, "vertices"):
-                v = obstacle.vertices
-                centers.extend(v)
-                radii.extend([scene.clearance] * len(v))
-                owner.extend([index] * len(v))
-                # Outward normals of the edges before and after each vertex bound the part of its circle
-                # that lies on the inflated boundary; elsewhere the circle is inside the margin.
-                e = np.roll(v, -1, axis=0) - v
-                normal = np.arctan2(-e[:, 0], e[:, 1])
-                before = np.roll(normal, 1)
-                cone_start.extend(before)
-                cone_width.extend(np.mod(normal - before, 2 * np.pi))
-            else:
-                centers.append(obstacle.center)
-                radii.append(obstacle.radius + scene.clearance)
-                owner.append(index)
-                cone_start.append(0.0)
-                cone_width.append(2 * np.pi)
+            c, r, start, width = obstacle.clearance_circles(scene.clearance)
+            centers.append(c)
+            radii.append(r)
+            owner.append(np.full(len(r), index))
+            cone_start.append(start)
+            cone_width.append(width)
+        centers = np.concatenate(centers) if centers else np.zeros((0, 2))
+        radii, owner, cone_start, cone_width = (np.concatenate(x) if x else np.zeros(0) for x in (radii, owner, cone_start, cone_width))
         self.cone_start = np.array(cone_start, float)
         self.cone_width = np.array(cone_width, float)
         self.owner = np.array(owner, int)

@@ -1,4 +1,4 @@
-"""A path as data: straight lines and circular arcs, with length, legal duration, clearance and sampling."""
+"""A path as data: a sequence of line and arc pieces, with length, legal duration, clearance and sampling."""
 
 from __future__ import annotations
 
@@ -9,95 +9,9 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from sweeper_env import geometry
+from sweeper_env.pieces import Arc, Line, Piece, angle_difference, as_xy
 from sweeper_env.robot import speed_limit
 from sweeper_env.scene import Scene
-
-
-@dataclass(frozen=True)
-class Line:
-    start: np.ndarray
-    end: np.ndarray
-
-    @property
-    def length(self) -> float:
-        return float(np.hypot(*(self.end - self.start)))
-
-    @property
-    def heading_rad(self) -> float:
-        d = self.end - self.start
-        return math.atan2(d[1], d[0])
-
-    def start_heading(self) -> float:
-        return self.heading_rad
-
-    def end_heading(self) -> float:
-        return self.heading_rad
-
-    def point_at(self, s: np.ndarray) -> np.ndarray:
-        """Points (N, 2) at arc-length ``s`` (N,) from the start."""
-        u = (self.end - self.start) / max(self.length, 1e-300)
-        return self.start + np.asarray(s, float)[:, None] * u
-
-    def to_dict(self) -> dict:
-        return {"type": "line", "start": _xy(self.start), "end": _xy(self.end)}
-
-
-@dataclass(frozen=True)
-class Arc:
-    """Arc of ``radius`` about ``center`` from ``start_angle``, turning ``sweep`` radians (+ ccw, - cw)."""
-
-    center: np.ndarray
-    radius: float
-    start_angle: float
-    sweep: float
-
-    @property
-    def direction(self) -> int:
-        return 1 if self.sweep >= 0 else -1
-
-    @property
-    def length(self) -> float:
-        return abs(self.sweep) * self.radius
-
-    @property
-    def start(self) -> np.ndarray:
-        return self.center + self.radius * geometry.unit(self.start_angle)
-
-    @property
-    def end(self) -> np.ndarray:
-        return self.center + self.radius * geometry.unit(self.start_angle + self.sweep)
-
-    def start_heading(self) -> float:
-        return self.start_angle + self.direction * math.pi / 2
-
-    def end_heading(self) -> float:
-        return self.start_angle + self.sweep + self.direction * math.pi / 2
-
-    def point_at(self, s: np.ndarray) -> np.ndarray:
-        angle = self.start_angle + self.direction * np.asarray(s, float) / self.radius
-        return self.center + self.radius * geometry.unit(angle)
-
-    def to_dict(self) -> dict:
-        return {
-            "type": "arc",
-            "center": _xy(self.center),
-            "radius": float(self.radius),
-            "start": _xy(self.start),
-            "end": _xy(self.end),
-            "direction": "ccw" if self.direction > 0 else "cw",
-        }
-
-
-Piece = Line | Arc
-
-
-def _xy(p: np.ndarray) -> list[float]:
-    return [float(p[0]), float(p[1])]
-
-
-def angle_difference(a: float, b: float) -> float:
-    """Smallest signed difference a - b, in (-pi, pi]."""
-    return (a - b + math.pi) % (2 * math.pi) - math.pi
 
 
 @dataclass(frozen=True)
@@ -182,7 +96,7 @@ class Path:
     def arc_table(self) -> list[dict]:
         """The table a paper prints: each arc's start, centre, end, radius and direction."""
         return [
-            {"start": _xy(a.start), "center": _xy(a.center), "end": _xy(a.end), "radius": float(a.radius),
+            {"start": as_xy(a.start), "center": as_xy(a.center), "end": as_xy(a.end), "radius": float(a.radius),
              "direction": "ccw" if a.direction > 0 else "cw"}
             for a in self.arcs
         ]

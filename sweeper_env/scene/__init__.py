@@ -3,17 +3,20 @@
 The CUMCM-2012 scene ships as ``data/cumcm2012.json``; users load their own with :func:`load_scene`.
 """
 
-from sweeper_env.scene.model import (
+from sweeper_env.scene.model import Scene, default_scene, load_scene, scene_from_dict
+from sweeper_env.scene.obstacles import (
+    OBSTACLE_TYPES,
     Circle,
+    Obstacle,
     Polygon,
-    Scene,
     SceneError,
-    default_scene,
-    load_scene,
-    scene_from_dict,
+    register_obstacle_type,
 )
 
 __all__ = [
+    "OBSTACLE_TYPES",
+    "Obstacle",
+    "register_obstacle_type",
     "Circle",
     "Polygon",
     "Scene",

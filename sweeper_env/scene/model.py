@@ -7,7 +7,6 @@ in :mod:`sweeper_env.robot`; the planner and the environment read them from a :c
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from importlib import resources
@@ -16,46 +15,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from sweeper_env.scene.obstacles import OBSTACLE_TYPES, Obstacle, SceneError
+
 #: The distance every path must keep from every obstacle in the CUMCM-2012 rules (exactly this is legal).
 DEFAULT_CLEARANCE = 10.0
 #: Straight-line top speed v0 in units per second.
 DEFAULT_MAX_SPEED = 5.0
 #: Smallest turning radius a path may use.
 DEFAULT_MIN_TURN_RADIUS = 10.0
-
-
-class SceneError(ValueError):
-    """A scene, or a point in it, breaks the rules; the message names the offending item."""
-
-
-@dataclass(frozen=True)
-class Polygon:
-    """A convex polygon obstacle; ``vertices`` is an (n, 2) array in counter-clockwise order."""
-
-    vertices: np.ndarray
-    name: str = "polygon"
-    id: int | str | None = None
-
-    @property
-    def label(self) -> str:
-        return f"obstacle {self.id} ({self.name})" if self.id is not None else f"obstacle ({self.name})"
-
-
-@dataclass(frozen=True)
-class Circle:
-    """A disc obstacle with ``center`` (2,) and ``radius``."""
-
-    center: np.ndarray
-    radius: float
-    name: str = "circle"
-    id: int | str | None = None
-
-    @property
-    def label(self) -> str:
-        return f"obstacle {self.id} ({self.name})" if self.id is not None else f"obstacle ({self.name})"
-
-
-Obstacle = Polygon | Circle
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,35 +40,36 @@ class Scene:
     points: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     name: str = "scene"
 
-    @property
-    def polygons(self) -> list[Polygon]:
-        return [o for o in self.obstacles if isinstance(o, Polygon)]
-
-    @property
-    def circles(self) -> list[Circle]:
-        return [o for o in self.obstacles if isinstance(o, Circle)]
-
     @cached_property
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """All polygon edges as (starts (E, 2), ends (E, 2), obstacle index (E,)), CCW per polygon."""
-        starts, ends, owner = [], [], []
-        for index, obstacle in enumerate(self.obstacles):
-            if isinstance(obstacle, Polygon):
-                v = obstacle.vertices
-                starts.append(v)
-                ends.append(np.roll(v, -1, axis=0))
-                owner.append(np.full(len(v), index))
+        """Every obstacle's polygon edges: (starts (E, 2), ends (E, 2), obstacle index (E,)), CCW per obstacle."""
+        parts = [(*o.edges(), i) for i, o in enumerate(self.obstacles)]
+        starts = [a for a, _, _ in parts if len(a)]
         if not starts:
             return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, dtype=int)
+        ends = [b for a, b, _ in parts if len(a)]
+        owner = [np.full(len(a), i) for a, _, i in parts if len(a)]
         return np.concatenate(starts), np.concatenate(ends), np.concatenate(owner)
 
     @cached_property
     def disc_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Circle obstacles as (centres (C, 2), radii (C,), obstacle index (C,))."""
-        idx = [i for i, o in enumerate(self.obstacles) if isinstance(o, Circle)]
-        centers = np.array([self.obstacles[i].center for i in idx]).reshape(-1, 2)
-        radii = np.array([self.obstacles[i].radius for i in idx], dtype=float)
-        return centers, radii, np.array(idx, dtype=int)
+        """Every obstacle's discs: (centres (C, 2), radii (C,), obstacle index (C,))."""
+        parts = [(*o.discs(), i) for i, o in enumerate(self.obstacles)]
+        centers = np.concatenate([c for c, _, _ in parts] or [np.zeros((0, 2))]).reshape(-1, 2)
+        radii = np.concatenate([r for _, r, _ in parts] or [np.zeros(0)]).astype(float)
+        owner = np.concatenate([np.full(len(r), i) for _, r, i in parts] or [np.zeros(0)]).astype(int)
+        return centers, radii, owner
+
+    @cached_property
+    def bounding_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every obstacle's bounding box: (lower corners (n, 2), upper corners (n, 2))."""
+        boxes = [o.bounding_box() for o in self.obstacles]
+        return (np.array([lo for lo, _ in boxes], float).reshape(-1, 2), np.array([hi for _, hi in boxes], float).reshape(-1, 2))
+
+    def cache_key(self) -> tuple:
+        """A value that changes whenever anything the planner reads does."""
+        return (tuple(self.bounds), self.clearance, self.max_speed, self.min_turn_radius,
+                tuple(o.cache_key() for o in self.obstacles))
 
     def obstacle_distances(self, points: np.ndarray) -> np.ndarray:
         """Exact Euclidean distance from each of ``points`` (N, 2) to each obstacle: (N, n_obstacles).
@@ -147,42 +115,6 @@ class Scene:
             raise SceneError(f"unknown point {name!r}; this scene names {sorted(self.points)}") from None
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """z of the cross product of 2-D vectors (numpy 2 deprecates np.cross for them)."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _convex_ccw(vertices: np.ndarray, label: str) -> np.ndarray:
-    """Validate a simple convex polygon, drop collinear vertices, return it counter-clockwise."""
-    v = np.asarray(vertices, dtype=float)
-    if v.ndim != 2 or v.shape[1] != 2:
-        raise SceneError(f"{label}: vertices must be a list of [x, y] pairs")
-    if len(v) < 3:
-        raise SceneError(f"{label}: a polygon needs at least three vertices, got {len(v)}")
-    if not np.all(np.isfinite(v)):
-        raise SceneError(f"{label}: vertices must be finite numbers")
-    edge = np.roll(v, -1, axis=0) - v
-    turn = _cross(edge, np.roll(edge, -1, axis=0))
-    scale = max(np.abs(v).max(), 1.0) ** 2
-    keep = np.abs(np.roll(turn, 1)) > 1e-12 * scale  # vertex i is collinear if edges i-1, i do not turn
-    v = v[keep]
-    if len(v) < 3:
-        raise SceneError(f"{label}: the vertices are collinear; a polygon needs area")
-    edge = np.roll(v, -1, axis=0) - v
-    turn = _cross(edge, np.roll(edge, -1, axis=0))
-    if not (np.all(turn > 0) or np.all(turn < 0)):
-        raise SceneError(f"{label}: polygon is not convex; split it into convex parts")
-    if turn[0] < 0:
-        v = v[::-1].copy()
-        edge = np.roll(v, -1, axis=0) - v
-    # A convex turn sequence can still wind twice (a star); total turning must be one revolution.
-    heading = np.arctan2(edge[:, 1], edge[:, 0])
-    total = np.sum(np.mod(np.diff(np.append(heading, heading[0])), 2 * np.pi))
-    if abs(total - 2 * np.pi) > 1e-6:
-        raise SceneError(f"{label}: polygon is self-intersecting")
-    return v
-
-
 def _parse_obstacle(raw: Mapping[str, Any], index: int) -> Obstacle:
     if not isinstance(raw, Mapping):
         raise SceneError(f"obstacle #{index}: expected an object, got {type(raw).__name__}")
@@ -190,30 +122,14 @@ def _parse_obstacle(raw: Mapping[str, Any], index: int) -> Obstacle:
     kind = raw.get("type")
     name = str(raw.get("name", kind))
     label = f"obstacle {oid} ({name})"
-    if kind == "polygon":
-        if "vertices" not in raw:
-            raise SceneError(f"{label}: a polygon needs 'vertices'")
-        return Polygon(_convex_ccw(raw["vertices"], label), name=name, id=oid)
-    if kind == "circle":
-        try:
-            center = np.asarray(raw["center"], dtype=float)
-            radius = float(raw["radius"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SceneError(f"{label}: a circle needs 'center' [x, y] and a numeric 'radius' ({exc})") from None
-        if center.shape != (2,) or not np.all(np.isfinite(center)):
-            raise SceneError(f"{label}: 'center' must be [x, y]")
-        if not math.isfinite(radius) or radius <= 0:
-            raise SceneError(f"{label}: radius must be positive, got {radius:g}")
-        return Circle(center, radius, name=name, id=oid)
-    raise SceneError(f"{label}: unknown type {kind!r}; use 'polygon' or 'circle'")
+    if kind not in OBSTACLE_TYPES:
+        raise SceneError(f"{label}: unknown type {kind!r}; use one of {sorted(OBSTACLE_TYPES)}")
+    return OBSTACLE_TYPES[kind].from_dict(raw, name, oid, label)
 
 
 def _check_inside(obstacle: Obstacle, bounds: tuple[float, float, float, float]) -> None:
     x0, y0, x1, y1 = bounds
-    if isinstance(obstacle, Polygon):
-        lo, hi = obstacle.vertices.min(axis=0), obstacle.vertices.max(axis=0)
-    else:
-        lo, hi = obstacle.center - obstacle.radius, obstacle.center + obstacle.radius
+    lo, hi = obstacle.bounding_box()
     if lo[0] < x0 - 1e-9 or lo[1] < y0 - 1e-9 or hi[0] > x1 + 1e-9 or hi[1] > y1 + 1e-9:
         raise SceneError(f"{obstacle.label} reaches outside the bounds {bounds}")
 

@@ -1,0 +1,14 @@
+# train.py's own settings per environment id, beside the Zoo-format hyper-parameters in hyperparams/.
+# imitation: behaviour cloning of the tracker before RL (episodes: 0 turns it off); it applies to every
+# algorithm (PPO's Gaussian mean, SAC's and TD3's squashed action are fitted to the tracker's actions).
+sweeper_env/SweeperOA-v0: &default
+  imitation:
+    episodes: 40
+    noise: 0.15
+    epochs: 300
+    margin: 1.0
+    log_std: -1.6
+sweeper_env/SweeperOB-v0: *default
+sweeper_env/SweeperOC-v0: *default
+sweeper_env/SweeperTour-v0: *default
+sweeper_env/SweeperRandom-v0: *default

@@ -1,0 +1,110 @@
+"""What an episode is: the values reset decides once (:class:`Episode`), the robot's state as it drives
+(:class:`RobotState`), and one step's motion (:class:`Motion`), which every phase of ``step`` reads."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sweeper_env.env import optimum
+from sweeper_env.pieces import Piece
+from sweeper_env.planner.path import Path
+from sweeper_env.scene import Scene
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    """Everything reset fixed for one episode.
+
+    ``points`` is the start followed by the targets in order. ``heading_source`` says where the start
+    heading came from: ``"optimum"`` (the fastest path's own first heading, so the heading-free optimum is
+    the yardstick), ``"random"`` or ``"given"`` (the optimum starts with that heading).
+    """
+
+    scene: Scene
+    points: tuple[np.ndarray, ...]
+    heading: float
+    heading_source: str
+    time_limit: float
+    penalty: float
+    shortest: Path
+    distance_to_go: object  # callable .at(x, y, stage) -> float (the shaping potential)
+    _optimum: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.points[0]
+
+    @property
+    def targets(self) -> tuple[np.ndarray, ...]:
+        return self.points[1:]
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.points[-1]
+
+    @property
+    def optimum_heading(self) -> float | None:
+        """The heading the yardstick starts with: None (free) when the heading came from the optimum."""
+        return None if self.heading_source == "optimum" else self.heading
+
+    @property
+    def optimum(self) -> dict:
+        """The fastest path for this episode: {"time", "length", "start_heading", "pieces"}, computed once."""
+        if not self._optimum:
+            self._optimum.update(optimum.fastest(self.scene, list(self.points), self.optimum_heading))
+        return self._optimum
+
+
+@dataclass
+class RobotState:
+    """The robot and the episode's running figures; ``stage`` k means targets[:k] are reached."""
+
+    x: float
+    y: float
+    heading: float
+    speed: float = 0.0
+    curvature: float = 0.0
+    stage: int = 0
+    time: float = 0.0
+    distance: float = 0.0
+    cost: float = 0.0
+    clearance: float = math.inf  # to the nearest obstacle, now
+    min_clearance: float = math.inf
+    done: bool = False
+
+
+@dataclass(frozen=True)
+class Command:
+    """A decoded action: the speed and curvature driven, the rollover limit there and what it did."""
+
+    speed: float
+    curvature: float
+    limit: float
+    limited: bool
+    rollover: bool
+
+
+@dataclass(frozen=True)
+class Motion:
+    """One step's motion and what it met: the piece driven (None if standing), its clearance, the arrival."""
+
+    command: Command
+    piece: Piece | None
+    moved: float
+    elapsed: float
+    clearance: float
+    reached: bool
+    collision: bool
+    out_of_bounds: bool
+    end: tuple[float, float, float]
+
+    @property
+    def violation(self) -> bool:
+        return self.collision or self.command.rollover or self.out_of_bounds
+
+    @property
+    def cost(self) -> float:
+        return float(self.collision) + float(self.command.rollover) + float(self.out_of_bounds)

@@ -1,0 +1,122 @@
+"""The observation: one list of named parts, from which the space and every layout are derived.
+
+Each :class:`Part` has a name, a size, bounds and a function of the environment. ``"flat"`` concatenates
+the parts in order; ``"dict"`` keeps them by name in the same order (so Gymnasium's FlattenObservation of
+the dict equals the flat vector). Adding a part is adding one entry to :func:`default_parts`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+from gymnasium import spaces
+
+from sweeper_env.robot import speed_limit
+
+
+@dataclass(frozen=True)
+class Part:
+    """A named slice of the observation: ``size`` values in [``low``, ``high``] computed by ``values(env)``."""
+
+    name: str
+    size: int
+    low: float
+    high: float
+    values: Callable[[object], Sequence[float]]
+
+
+def _position(env) -> tuple:
+    x0, y0, x1, y1 = env.scene.bounds
+    st = env.state
+    return 2 * (st.x - x0) / (x1 - x0) - 1, 2 * (st.y - y0) / (y1 - y0) - 1
+
+
+def _heading(env) -> tuple:
+    return math.cos(env.state.heading), math.sin(env.state.heading)
+
+
+def _speed(env) -> tuple:
+    return (env.state.speed / env.v0,)
+
+
+def _curvature(env) -> tuple:
+    return (env.state.curvature / env.k_max,)
+
+
+def _speed_limit(env) -> tuple:
+    k = env.state.curvature
+    return ((speed_limit(1.0 / abs(float(k)), env.v0) if k != 0.0 else env.v0) / env.v0,)
+
+
+def _goal(env) -> tuple:
+    """The next target in the robot frame: (forward, left, distance) / diagonal, the bearing's cos and sin.
+
+    The bearing stays informative up close, where the scaled offsets shrink to nothing.
+    """
+    st = env.state
+    target = env.episode.targets[min(st.stage, len(env.episode.targets) - 1)]
+    c, s = math.cos(st.heading), math.sin(st.heading)
+    dx, dy = target[0] - st.x, target[1] - st.y
+    forward, left = c * dx + s * dy, -s * dx + c * dy
+    dist = math.hypot(forward, left)
+    cb, sb = (forward / dist, left / dist) if dist > 0 else (1.0, 0.0)
+    diag = env.diagonal
+    return forward / diag, left / diag, dist / diag, cb, sb
+
+
+def _lidar(env) -> np.ndarray:
+    return env.lidar_ranges() / env.lidar_range
+
+
+def default_parts(n_rays: int) -> list[Part]:
+    """The parts of the observation, in the flat vector's order."""
+    return [
+        Part("position", 2, -1.0, 1.0, _position),
+        Part("heading", 2, -1.0, 1.0, _heading),
+        Part("speed", 1, 0.0, 1.0, _speed),
+        Part("curvature", 1, -1.0, 1.0, _curvature),
+        Part("speed_limit", 1, 0.0, 1.0, _speed_limit),
+        Part("goal", 5, -1.0, 1.0, _goal),
+        Part("lidar", n_rays, 0.0, 1.0, _lidar),
+    ]
+
+
+LAYOUTS = ("flat", "dict")
+
+
+class Observation:
+    """The observation space and ``observe(env)`` of one layout, both from the same parts."""
+
+    def __init__(self, parts: list[Part], layout: str = "flat"):
+        if layout not in LAYOUTS:
+            raise ValueError(f"unknown obs_mode {layout!r}; use one of {list(LAYOUTS)}")
+        self.parts = parts
+        self.layout = layout
+        self.size = sum(p.size for p in parts)
+        self.low = np.concatenate([np.full(p.size, p.low) for p in parts] or [np.zeros(0)])
+        self.high = np.concatenate([np.full(p.size, p.high) for p in parts] or [np.zeros(0)])
+        ends = np.cumsum([p.size for p in parts]).tolist()
+        self._slices = [slice(e - p.size, e) for p, e in zip(parts, ends)]
+        if layout == "flat":
+            self.space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
+        else:  # a sequence keeps the order (a plain dict would be sorted by key)
+            self.space = spaces.Dict([(p.name, spaces.Box(p.low, p.high, (p.size,), np.float32)) for p in parts])
+
+    def observe(self, env):
+        # one concatenation and one clip for the whole vector: per-part array calls cost more than the parts
+        flat = np.concatenate([np.asarray(p.values(env), np.float64) for p in self.parts]) if self.parts else np.zeros(0)
+        np.clip(flat, self.low, self.high, out=flat)
+        flat = flat.astype(np.float32)
+        if self.layout == "dict":
+            return {p.name: flat[s] for p, s in zip(self.parts, self._slices)}
+        return flat
+
+    def index(self, name: str) -> slice:
+        """Where part ``name`` sits in the flat vector."""
+        for p, s in zip(self.parts, self._slices):
+            if p.name == name:
+                return s
+        raise KeyError(f"no observation part {name!r}; parts are {[p.name for p in self.parts]}")
