@@ -107,15 +107,17 @@ def main() -> None:
     pts = pts[scene.clearance_at(pts) >= scene.clearance][:5000]
     t_exact, ref = timed(lambda: exact(pts))
     row("exact distance-to-go", f"{t_exact / len(pts) * 1e6:.2f} us/point")
-    t, field = timed(lambda: planner.distance_field(c, spacing=args.spacing))
-    row(f"distance field build (h={args.spacing:g})", f"{t:.3f} s")
+    t, field = timed(lambda: planner.distance_field(c, spacing=args.spacing), 20)
+    row(f"potential for a new goal (h={args.spacing:g})", f"{t * 1e3:.2f} ms")
     many = rng.uniform(0, 800, (1_000_000, 2))
+    t, _ = timed(lambda: field(many))
+    row("  first 1M points (fills the grid)", f"{t:.2f} s")
     t, _ = timed(lambda: field(many), 3)
-    row("field throughput", f"{1e-6 / t * 1e6:.2f} M points/s")
+    row("  then, throughput", f"{1e-6 / t * 1e6:.2f} M points/s")
     t, _ = timed(lambda: [field.at(x, y) for x, y in pts[:2000]], 3)
-    row("field, one point", f"{t / 2000 * 1e6:.2f} us")
+    row("  one point", f"{t / 2000 * 1e6:.2f} us")
     err = np.abs(field(pts) - ref)[np.isfinite(ref)]
-    row("field error (legal points)", f"max {err.max():.3f} p99 {np.percentile(err, 99):.3f}")
+    row("  error (legal points)", f"max {err.max():.3f} p99 {np.percentile(err, 99):.3f}")
 
 
 if __name__ == "__main__":

@@ -45,18 +45,21 @@ class World:
 
     def _read_edges(self) -> None:
         """Ray-cast data read back from the Pymunk shapes: segments (walls, polygon edges) and discs."""
-        starts, ends, centers, radii = [], [], [], []
+        starts, ends, centers, radii, walls = [], [], [], [], []
         for shape in self.space.shapes:
             if isinstance(shape, pymunk.Poly):
-                v = [tuple(p) for p in shape.get_vertices()]
+                v = [tuple(p) for p in shape.get_vertices()]  # counter-clockwise, as Chipmunk keeps them
                 starts += v
                 ends += v[1:] + v[:1]
+                walls += [False] * len(v)
             elif isinstance(shape, pymunk.Segment):
                 starts.append(tuple(shape.a))
                 ends.append(tuple(shape.b))
+                walls.append(True)
             else:
                 centers.append(tuple(shape.offset))
                 radii.append(shape.radius)
+        self._is_wall = np.array(walls, bool)
         self.seg_a = np.array(starts, float)
         self.seg_d = np.array(ends, float) - self.seg_a
         self._sax, self._say = self.seg_a[:, 0].copy(), self.seg_a[:, 1].copy()
@@ -104,23 +107,29 @@ class World:
             geometry.min_clearance_arcs(self.scene, piece.center, piece.radius, piece.start_angle, piece.sweep, c + 1.0)[0]
         )
 
-    def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float) -> np.ndarray:
-        """Ranges (n_rays,) to the first obstacle or wall along each ray, all rays at once (numpy)."""
+    def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float,
+              outside: bool = False) -> np.ndarray:
+        """Ranges (n_rays,) to the first obstacle or wall along each ray, all rays at once (numpy).
+
+        ``outside=True`` promises (x, y) is outside every obstacle: a ray then enters a convex polygon
+        through an edge that faces it first, so edges facing away are skipped (about half of them).
+        """
         angles = heading_rad + ray_offsets(n_rays, fov_rad)
         dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
         # rays p + t (dx, dy) against segments a + s d, by 2-D cross products; parallel pairs never hit
         # only segments whose box comes within range can be hit
+        ax = self._sax - x
+        ay = self._say - y
         near = (self._lo_x <= x + max_range) & (self._hi_x >= x - max_range)
         near &= (self._lo_y <= y + max_range) & (self._hi_y >= y - max_range)
-        ssx, ssy = self._ssx[near], self._ssy[near]
-        ax = self._sax[near] - x
-        ay = self._say[near] - y
-        denom = dx * ssy - dy * ssx
-        denom[denom == 0.0] = np.nan
-        inv = 1.0 / denom
-        t = (ax * ssy - ay * ssx) * inv
-        s = (ax * dy - ay * dx) * inv
-        t[~((t >= 0) & (s >= 0) & (s <= 1))] = np.inf
+        if outside:  # CCW obstacle edges face the robot where it lies on their right
+            near &= self._is_wall | (self._ssx * ay - self._ssy * ax > 0)
+        ssx, ssy, ax, ay = self._ssx[near], self._ssy[near], ax[near], ay[near]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / (dx * ssy - dy * ssx)
+            t = (ax * ssy - ay * ssx) * inv
+            s = (ax * dy - ay * dx) * inv
+        t[~((t >= 0) & (s >= 0) & (s <= 1))] = np.inf  # NaN (parallel) compares False: no hit
         best = np.minimum(t.min(axis=1, initial=np.inf), float(max_range))
         if len(self.disc_r):
             ox = self.disc_c[:, 0] - x

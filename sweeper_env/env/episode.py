@@ -29,9 +29,9 @@ class Episode:
     heading_source: str
     time_limit: float
     penalty: float
-    shortest: Path
-    distance_to_go: object  # callable .at(x, y, stage) -> float (the shaping potential)
-    _optimum: dict = field(default_factory=dict, repr=False)
+    distance_to_go: object  # .at(x, y, stage) -> float: the shaping potential (shortest distance-to-go)
+    start_distance: float  # the potential at the start: the shortest heading-free distance to go
+    _lazy: dict = field(default_factory=dict, repr=False)
 
     @property
     def start(self) -> np.ndarray:
@@ -52,10 +52,18 @@ class Episode:
 
     @property
     def optimum(self) -> dict:
-        """The fastest path for this episode: {"time", "length", "start_heading", "pieces"}, computed once."""
-        if not self._optimum:
-            self._optimum.update(optimum.fastest(self.scene, list(self.points), self.optimum_heading))
-        return self._optimum
+        """The fastest path for this episode: {"time", "length", "start_heading", "pieces"}, computed on
+        first use (only a successful episode needs it)."""
+        if "optimum" not in self._lazy:
+            self._lazy["optimum"] = optimum.fastest(self.scene, list(self.points), self.optimum_heading)
+        return self._lazy["optimum"]
+
+    @property
+    def shortest(self) -> Path:
+        """The shortest path (or smooth tour) from the start pose, computed on first use."""
+        if "shortest" not in self._lazy:
+            self._lazy["shortest"] = optimum.shortest(self.scene, list(self.points), self.heading)
+        return self._lazy["shortest"]
 
 
 @dataclass

@@ -106,8 +106,10 @@ class Observation:
             self.space = spaces.Dict([(p.name, spaces.Box(p.low, p.high, (p.size,), np.float32)) for p in parts])
 
     def observe(self, env):
-        # one concatenation and one clip for the whole vector: per-part array calls cost more than the parts
-        flat = np.concatenate([np.asarray(p.values(env), np.float64) for p in self.parts]) if self.parts else np.zeros(0)
+        # one buffer and one clip for the whole vector: per-part array calls cost more than the parts
+        flat = np.empty(self.size)
+        for p, s in zip(self.parts, self._slices):
+            flat[s] = p.values(env)
         np.clip(flat, self.low, self.high, out=flat)
         flat = flat.astype(np.float32)
         if self.layout == "dict":

@@ -17,7 +17,7 @@ from sweeper_env.env.episode import Command, Episode, Motion, RobotState
 from sweeper_env.env.observation import Observation, default_parts
 from sweeper_env.pieces import Line, inside_bounds, motion_piece
 from sweeper_env.planner import PlanningError, planner_for
-from sweeper_env.planner.field import TourDistance
+from sweeper_env.planner.potential import TourPotential
 from sweeper_env.robot import integrate, speed_limit
 from sweeper_env.scene import Scene, SceneError, default_scene, load_scene
 from sweeper_env.tasks import get_task, task_points
@@ -52,13 +52,13 @@ class SweeperEnv(gym.Env):
     | `lidar_range` | `200.0` | lidar range |
     | `lidar_fov_deg` | `360.0` | lidar field of view, degrees |
     | `goal_tolerance` | `2.0` | the goal (or waypoint) is reached when the swept motion passes this close (below 50) |
-    | `time_limit_factor` | `3.0` | truncation after this many times the shortest path's legal time (at least 1) |
+    | `time_limit_factor` | `3.0` | truncation after this many times d0 / 5, plus one U-turn at the tightest legal turn (12.6 s), d0 being the shortest heading-free distance from the start (at least 1) |
     | `terminate_on_violation` | `True` | `False`: violations add to `info["cost"]`, the episode goes on |
     | `speed_limiter` | `False` | `True`: speeds above the rollover limit are clamped (reported as `speed_limited`) |
     | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
-    | `field_spacing` | `8.0` | grid spacing of the distance-to-go field of the fixed tasks |
+    | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
 
     ## Action Space
@@ -105,8 +105,8 @@ class SweeperEnv(gym.Env):
     Terminated on reaching the goal (the last waypoint, in order, for the tour), on a collision (the swept
     motion comes closer than 10 to an obstacle), a rollover or leaving the square; with
     ``terminate_on_violation=False`` violations only add to ``info["cost"]`` (as in Safety-Gymnasium).
-    Truncated after ``time_limit_factor`` times the shortest path's time. Stepping an ended episode
-    raises ``RuntimeError``: call ``reset()``.
+    Truncated after ``time_limit_factor * d0 / 5`` plus a U-turn's time, d0 being the shortest heading-free
+    distance from the start. Stepping an ended episode raises ``RuntimeError``: call ``reset()``.
 
     ## Version History
 
@@ -179,6 +179,8 @@ class SweeperEnv(gym.Env):
         self.optimal_time_kind = optimal_time
         self.v0 = self.scene.max_speed
         self.k_max = 1.0 / self.scene.min_turn_radius
+        # a U-turn at the tightest legal radius and speed: the time limit's allowance for a start heading
+        self._u_turn = math.pi * self.scene.min_turn_radius / speed_limit(float(self.scene.min_turn_radius), self.v0)
         x0, y0, x1, y1 = self.scene.bounds
         self.diagonal = math.hypot(x1 - x0, y1 - y0)
         self.planner = planner_for(self.scene)
@@ -231,14 +233,16 @@ class SweeperEnv(gym.Env):
 
     def lidar_ranges(self) -> np.ndarray:
         """Ranges (n_rays,) to the first obstacle or wall along each ray from the robot's pose."""
-        x, y, h = self.pose
-        return self.world.lidar(x, y, h, self.n_rays, self.lidar_range, self.lidar_fov)
+        st = self.state
+        return self.world.lidar(st.x, st.y, st.heading, self.n_rays, self.lidar_range, self.lidar_fov,
+                                outside=st.clearance >= 0)
 
     # -- episode --------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        self.world = World(self.scene)  # rebuilt every reset, so nothing carries over between episodes
+        if self.world is None:
+            self.world = World(self.scene)  # static obstacles: nothing in the world changes between episodes
         self._episode = self._make_episode(dict(options or {}))
         start = self._episode.start
         x, y = float(start[0]), float(start[1])
@@ -268,26 +272,31 @@ class SweeperEnv(gym.Env):
             raise ValueError(f"start and goal coincide at {tuple(points[0])}")
         heading = options.get("heading", self.start_heading)
         if heading == "random":
-            heading, source = self._random_heading(points), "random"
+            heading, source = self._random_heading(points[0]), "random"
         elif heading is None:
             heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
         else:
             _require_number("reset option 'heading'", heading, what="a heading in radians or 'random'")
             heading, source = math.remainder(float(heading), 2 * math.pi), "given"
-        try:
-            shortest = optimum.shortest(self.scene, points, heading)
-        except PlanningError as exc:
-            raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        fixed = self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points))
-        if fixed:
-            distance = _tour_distance(self.scene, tuple(map(tuple, self.task_points)), self.field_spacing)
-        else:
-            distance = TourDistance(self.planner.graph, points, spacing=None)  # exact: no grid to build
-        time_limit = self.time_limit_factor * shortest.duration(self.v0)
+            try:  # a heading someone chose must have a path; drawn ones are checked cheaply (see below)
+                optimum.shortest(self.scene, points, heading)
+            except PlanningError as exc:
+                raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
+        potential = self._potential_for(points)
+        start_distance = potential.at(points[0][0], points[0][1], 0)
+        time_limit = self.time_limit_factor * start_distance / self.v0 + self._u_turn
         # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
         # at most d0/v0 - penalty, so every success beats every failure from the same start.
         penalty = self.penalty if self.penalty is not None else time_limit + 1.0
-        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, shortest, distance)
+        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance)
+
+    def _potential_for(self, points: list[np.ndarray]):
+        """The shaping potential of these points: shared by every episode of a fixed task, built cheaply
+        (a few tenths of a millisecond) for a drawn goal; the grid behind both is shared per scene."""
+        key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
+        if self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points)):
+            return _task_potential(self.scene, key, self.field_spacing)
+        return TourPotential(planner_for(self.scene).departures(self.field_spacing), points, _leg_lengths(self.scene, key))
 
     def _random_points(self, start, goal) -> list[np.ndarray]:
         """The random task's start and goal: those given, the others drawn uniformly among legal points,
@@ -305,20 +314,20 @@ class SweeperEnv(gym.Env):
         raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
                          f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.scene.clearance:g}?")
 
-    def _random_heading(self, points: list[np.ndarray]) -> float:
-        """A heading drawn uniformly among those from which a legal path reaches the targets."""
-        start = points[0]
-        for _ in range(200):
+    def _random_heading(self, start: np.ndarray) -> float:
+        """A heading drawn uniformly among those whose first 10 units straight ahead are legal.
+
+        A full path check would cost a shortest-path query per draw (2 ms); this one costs a swept-disc
+        query, and on the CUMCM scene 1 heading in 1,000 that pass it has no legal path (the episode then
+        reports no optimum).
+        """
+        for _ in range(MAX_DRAWS):
             h = float(self.np_random.uniform(-math.pi, math.pi))
             end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
-            if not (self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.scene.clearance):
-                continue  # cheap rejection first: the first 10 units straight ahead must be legal
-            try:
-                optimum.shortest(self.scene, points, h)
-            except PlanningError:
-                continue
-            return h
-        raise SceneError(f"no heading from start {tuple(start)} has a legal path to the targets (200 draws)")
+            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.scene.clearance:
+                return h
+        raise SceneError(f"no heading from start {tuple(start)} leaves 10 units of legal straight line "
+                         f"({MAX_DRAWS} draws)")
 
     # -- step: action -> motion -> state -> reward -> termination -> info ------------------------------
 
@@ -415,14 +424,22 @@ class SweeperEnv(gym.Env):
         return info
 
     def _summary(self, cause: str) -> dict:
-        """The end-of-episode figures, against the optimum for this episode's start, heading and goal."""
+        """The end-of-episode figures. A successful episode is judged against the optimum for its start,
+        heading and goal (computed then: ~15 ms); a failed one reports NaN there (``env.unwrapped.optimum``
+        gives it on demand)."""
         st, ep = self.state, self.episode
         success = cause == "goal"
-        best_time = ep.optimum["time"] if self.optimal_time_kind == "fastest" else ep.shortest.duration(self.v0)
+        best_length = best_time = math.nan
+        if success:
+            try:
+                best_length = ep.shortest.length
+                best_time = ep.optimum["time"] if self.optimal_time_kind == "fastest" else ep.shortest.duration(self.v0)
+            except PlanningError:
+                pass  # a drawn heading the planner finds no path from (1 in 1,000): no yardstick
         return {
             "is_success": success, "cause": cause, "path_length": st.distance, "path_time": st.time,
-            "optimal_length": ep.shortest.length, "optimal_time": best_time,
-            "length_ratio": st.distance / ep.shortest.length if success else math.nan,
+            "start_distance": ep.start_distance, "optimal_length": best_length, "optimal_time": best_time,
+            "length_ratio": st.distance / best_length if success else math.nan,
             "time_ratio": st.time / best_time if success else math.nan,
             "min_clearance": st.min_clearance, "total_cost": st.cost,
         }
@@ -474,7 +491,14 @@ def _decode(action) -> tuple[float, float]:
     return min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
 
 
+@lru_cache(maxsize=64)
+def _leg_lengths(scene: Scene, points: tuple) -> list[float]:
+    """Shortest heading-free lengths of a tour's legs after the first (what is left once a leg is done)."""
+    pts = [np.array(p) for p in points]
+    return [planner_for(scene).shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
+
+
 @lru_cache(maxsize=16)
-def _tour_distance(scene: Scene, points: tuple, spacing: float) -> TourDistance:
-    """Grid distance-to-go of a fixed task, built once per process and shared by its environments."""
-    return TourDistance(planner_for(scene).graph, [np.array(p) for p in points], spacing)
+def _task_potential(scene: Scene, points: tuple, spacing: float) -> TourPotential:
+    """A fixed task's potential, shared by its environments (its grid values fill in as they are visited)."""
+    return TourPotential(planner_for(scene).departures(spacing), [np.array(p) for p in points], _leg_lengths(scene, points))

@@ -9,7 +9,8 @@ from typing import Sequence
 import numpy as np
 
 from sweeper_env.planner.fastest import fastest_path, optimise_route, turns_from_path
-from sweeper_env.planner.field import DistanceField, GoalDistances, TourDistance
+from sweeper_env.planner.field import GoalDistances
+from sweeper_env.planner.potential import Departures, GoalPotential, TourPotential
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
@@ -48,6 +49,7 @@ class Planner:
     def __init__(self, scene: Scene | None = None):
         self.scene = scene or default_scene()
         self.graph = TangentGraph(self.scene)
+        self._departures: dict[float, Departures] = {}
 
     def _point(self, p, what: str) -> np.ndarray:
         return self.scene.check_point(p, what=what)
@@ -112,13 +114,22 @@ class Planner:
         """Exact, vectorised distance-to-go to ``goal`` (heading free)."""
         return GoalDistances(self.graph, self._point(goal, "goal"))
 
-    def distance_field(self, goal, spacing: float = 4.0) -> DistanceField:
-        """Grid-interpolated distance-to-go to ``goal``; about a microsecond a point."""
-        return DistanceField(self.graph, self._point(goal, "goal"), spacing)
+    def departures(self, spacing: float = 8.0) -> Departures:
+        """The scene's grid of tangent departures behind every potential of that spacing (shared, lazy)."""
+        if spacing not in self._departures:
+            self._departures[spacing] = Departures(self.graph, spacing)
+        return self._departures[spacing]
 
-    def tour_distance(self, points: Sequence, spacing: float = 4.0) -> TourDistance:
+    def distance_field(self, goal, spacing: float = 8.0) -> GoalPotential:
+        """Distance-to-go to ``goal`` exact on a grid of ``spacing`` and bilinear between: ``.at(x, y)``
+        costs a few microseconds once its cell is known, ``field(points)`` is vectorised."""
+        return GoalPotential(self.departures(spacing), self._point(goal, "goal"))
+
+    def tour_distance(self, points: Sequence, spacing: float = 8.0) -> TourPotential:
         """Distance-to-go for a tour: ``.at(x, y, stage)`` to the next waypoint plus the remaining legs."""
-        return TourDistance(self.graph, [self._point(p, f"waypoint {i}") for i, p in enumerate(points)], spacing)
+        pts = [self._point(p, f"waypoint {i}") for i, p in enumerate(points)]
+        later = [self.shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
+        return TourPotential(self.departures(spacing), pts, later)
 
 
 @lru_cache(maxsize=4)

@@ -1,15 +1,14 @@
-"""Distance-to-go: the shortest-path length (heading free) from any point to a goal, for reward shaping.
+"""Exact distance-to-go: the shortest-path length (heading free) from any points to a goal.
 
 :class:`GoalDistances` answers exactly for many points at once: from each point, the best of the direct
 segment and the tangents to every inflated corner, each continued along the tangent graph by the node's
-distance from a reverse Dijkstra. :class:`DistanceField` samples that on a grid once and interpolates
-bilinearly, which costs a microsecond a point; ``benchmarks/planner.py`` measures its error.
+distance from a reverse Dijkstra. It is the reference the cheap shaping potentials of
+:mod:`sweeper_env.planner.potential` are tested against.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
@@ -134,79 +133,3 @@ class GoalDistances:
             cand_value[np.repeat(todo[miss], batch), k[miss].ravel()] = np.inf
             todo = todo[miss]
         return out
-
-
-class DistanceField:
-    """Distance-to-go on a grid of ``spacing`` units over the scene, interpolated bilinearly."""
-
-    def __init__(self, graph: TangentGraph, goal: np.ndarray, spacing: float = 4.0):
-        self.goal = np.asarray(goal, float)
-        self.spacing = float(spacing)
-        x0, y0, x1, y1 = graph.scene.bounds
-        self.origin = np.array([x0, y0])
-        nx = int(np.ceil((x1 - x0) / spacing)) + 1
-        ny = int(np.ceil((y1 - y0) / spacing)) + 1
-        xs, ys = x0 + spacing * np.arange(nx), y0 + spacing * np.arange(ny)
-        gx, gy = np.meshgrid(xs, ys, indexing="ij")
-        exact = GoalDistances(graph, self.goal)
-        grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        values = np.concatenate([exact(chunk) for chunk in np.array_split(grid, max(1, len(grid) // 2048))])
-        values = values.reshape(nx, ny)
-        # Points in the margin have no legal path; give them the nearest legal value plus the gap, so the
-        # field stays continuous where an episode runs on past a violation.
-        bad = ~np.isfinite(values)
-        if bad.all():
-            raise ValueError("no grid point can reach the goal")
-        if bad.any():
-            dist, (ix, iy) = ndimage.distance_transform_edt(bad, return_indices=True)
-            values = np.where(bad, values[ix, iy] + dist * spacing, values)
-        self.values = values
-        self.exact = exact
-
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """Distance-to-go (N,) at points (N, 2), bilinear between grid values (clamped to the scene)."""
-        p = (np.asarray(points, float).reshape(-1, 2) - self.origin) / self.spacing
-        nx, ny = self.values.shape
-        p[:, 0] = np.clip(p[:, 0], 0, nx - 1 - 1e-9)
-        p[:, 1] = np.clip(p[:, 1], 0, ny - 1 - 1e-9)
-        i = p.astype(int)
-        f = p - i
-        v = self.values
-        a = v[i[:, 0], i[:, 1]]
-        b = v[i[:, 0] + 1, i[:, 1]]
-        c = v[i[:, 0], i[:, 1] + 1]
-        d = v[i[:, 0] + 1, i[:, 1] + 1]
-        fx, fy = f[:, 0], f[:, 1]
-        return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy
-
-    def at(self, x: float, y: float) -> float:
-        """One point, without array overhead (the environment calls this every step)."""
-        s = self.spacing
-        px = min(max((x - self.origin[0]) / s, 0.0), self.values.shape[0] - 1 - 1e-9)
-        py = min(max((y - self.origin[1]) / s, 0.0), self.values.shape[1] - 1 - 1e-9)
-        i, j = int(px), int(py)
-        fx, fy = px - i, py - j
-        v = self.values
-        return float((v[i, j] * (1 - fx) + v[i + 1, j] * fx) * (1 - fy) + (v[i, j + 1] * (1 - fx) + v[i + 1, j + 1] * fx) * fy)
-
-
-class TourDistance:
-    """Distance-to-go along a tour: to the next waypoint, plus the shortest legs of the rest of the tour.
-
-    ``stage`` k means waypoints ``points[1..k]`` are done and ``points[k+1]`` is next (0-based legs).
-    With ``spacing`` None each leg is answered exactly (slower per call, nothing to build).
-    """
-
-    def __init__(self, graph: TangentGraph, points, spacing: float | None = 4.0):
-        pts = [np.asarray(p, float) for p in points]
-        if spacing is None:
-            self.fields = [GoalDistances(graph, p) for p in pts[1:]]
-        else:
-            self.fields = [DistanceField(graph, p, spacing) for p in pts[1:]]
-        exact = [f if spacing is None else f.exact for f in self.fields]
-        legs = [float(exact[k](pts[k][None])[0]) for k in range(len(self.fields))]
-        # rest[k]: length of the legs after the one leading to points[k + 1]
-        self.rest = np.r_[np.cumsum(legs[::-1])[::-1][1:], 0.0]
-
-    def at(self, x: float, y: float, stage: int) -> float:
-        return self.fields[stage].at(x, y) + float(self.rest[stage])
