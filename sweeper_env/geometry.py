@@ -399,3 +399,39 @@ def first_within(start, heading_rad, curvature, length, target, tol):
         if s <= length and (best is None or s < best):
             best = float(s)
     return best
+
+
+def first_within_batch(start, heading_rad, curvature, length, target, tol) -> np.ndarray:
+    """:func:`first_within` of N motions at once: (N,) arc lengths, ``inf`` where the target is not met."""
+    start, target = np.asarray(start, float), np.asarray(target, float)
+    heading_rad, curvature, length = (np.asarray(v, float) for v in (heading_rad, curvature, length))
+    px, py = start[:, 0] - target[:, 0], start[:, 1] - target[:, 1]
+    p2 = px * px + py * py
+    out = np.full(len(px), np.inf)
+    ux, uy = np.cos(heading_rad), np.sin(heading_rad)
+    line = np.abs(curvature) < 1e-12
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # lines: |p + s u|^2 = tol^2
+        b = px * ux + py * uy
+        disc = b * b - (p2 - tol * tol)
+        s = -b - np.sqrt(disc)
+        hit = line & (disc >= 0) & (s >= 0.0) & (s <= length)
+        out[hit] = s[hit]
+        # arcs: the circle's points at distance tol from the target, the first reached going round
+        r = 1.0 / np.abs(curvature)
+        d = np.sign(curvature)
+        cx, cy = px + (-d * r * uy), py + d * r * ux
+        dist_c = np.hypot(cx, cy)
+        cos_val = (r * r + dist_c * dist_c - tol * tol) / (2 * r * dist_c)
+        psi = np.arctan2(-cy, -cx)
+        half = np.arccos(np.maximum(cos_val, -1.0))
+        a0 = np.arctan2(py - cy, px - cx)
+        arc = ~line & (dist_c >= 1e-15) & (cos_val <= 1)
+        for phi in (psi - half, psi + half):
+            s = r * np.mod((phi - a0) * d, TWO_PI)
+            better = arc & (s <= length) & (s < out)
+            out[better] = s[better]
+        centred = ~line & (dist_c < 1e-15) & (np.abs(r - tol) == 0)
+    out[centred] = 0.0
+    out[p2 <= tol * tol] = 0.0
+    return out

@@ -62,3 +62,15 @@ def integrate(
     dx = s * (c * cos_h - d * sin_h)
     dy = s * (c * sin_h + d * cos_h)
     return x + dx, y + dy, heading_rad + turn
+
+
+def integrate_batch(x, y, heading_rad, speed, curvature, duration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`integrate` of N robots at once (arrays in, arrays out)."""
+    s = speed * duration
+    turn = curvature * s
+    small = np.abs(turn) < 1e-9
+    safe = np.where(small, 1.0, turn)
+    c = np.where(small, 1.0 - turn * turn / 6.0, np.sin(turn) / safe)
+    d = np.where(small, turn / 2.0 - turn**3 / 24.0, (1.0 - np.cos(turn)) / safe)
+    cos_h, sin_h = np.cos(heading_rad), np.sin(heading_rad)
+    return x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h), heading_rad + turn

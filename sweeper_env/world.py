@@ -19,6 +19,10 @@ from sweeper_env.scene import Scene
 
 OBSTACLE = 0b01
 WALL = 0b10
+#: Motions are measured exactly up to the clearance plus this; beyond, only "clear" matters.
+NEAR = 1.0
+#: What :meth:`World.clearance` answers when no obstacle is within reach (an empty scene).
+FAR = 1e4
 _OBSTACLES = pymunk.ShapeFilter(mask=OBSTACLE)
 _EVERYTHING = pymunk.ShapeFilter(mask=OBSTACLE | WALL)
 
@@ -42,6 +46,7 @@ class World:
             wall.filter = pymunk.ShapeFilter(categories=WALL)
             self.space.add(wall)
         self._read_edges()
+        self.geometry = WorldGeometry(self.space, len(scene.obstacles))
 
     def _read_edges(self) -> None:
         """Ray-cast data read back from the Pymunk shapes: segments (walls, polygon edges) and discs."""
@@ -72,19 +77,20 @@ class World:
 
     # -- queries ----------------------------------------------------------------------------------------
 
-    def clearance(self, x: float, y: float, max_distance: float = 1e4) -> float:
+    def clearance(self, x: float, y: float, max_distance: float = FAR) -> float:
         """Distance from (x, y) to the nearest obstacle (negative inside one); walls do not count."""
         hit = self.space.point_query_nearest((x, y), max_distance, _OBSTACLES)
         return hit.distance if hit is not None else max_distance
 
     def motion_clearance(self, piece: Line | Arc) -> float:
-        """Exact smallest distance from a step's motion (a line or arc) to any obstacle.
+        """Smallest distance from a step's motion (a line or arc) to any obstacle: exact below the
+        clearance + 1 (:data:`NEAR`), ``inf`` beyond (the exact value is not needed there).
 
-        Cheap when nothing is near: Pymunk sweeps a disc of radius clearance + sagitta along the chords,
-        which bounds the arc; only when that touches something is the exact distance computed. Returns
-        ``inf`` when the motion keeps more than the clearance (the exact value is not needed then).
+        Cheap when nothing is near: Pymunk sweeps a disc of radius clearance + 1 + sagitta along the chords,
+        which bounds the arc; only when that touches something is the exact distance computed, on the
+        geometry read back from the Pymunk shapes (:attr:`geometry`), as the batched check does.
         """
-        c = self.scene.clearance
+        c = self.scene.clearance + NEAR
         if isinstance(piece, Line):
             chords, sag = [((piece.start[0], piece.start[1]), (piece.end[0], piece.end[1]))], 0.0
         else:
@@ -94,18 +100,35 @@ class World:
             pts = [(cx + r * math.cos(a), cy + r * math.sin(a)) for a in angles]
             chords = list(zip(pts[:-1], pts[1:]))
             sag = r * (1.0 - math.cos(abs(piece.sweep) / (2 * n)))
-        near = False
-        for a, b in chords:
-            if self.space.segment_query(a, b, c + sag + 1e-6, _OBSTACLES):
-                near = True
-                break
-        if not near:
+        if not any(self.space.segment_query(a, b, c + sag + 1e-6, _OBSTACLES) for a, b in chords):
             return math.inf
         if isinstance(piece, Line):
-            return float(geometry.min_clearance_segments(self.scene, piece.start, piece.end, c + 1.0)[0])
-        return float(
-            geometry.min_clearance_arcs(self.scene, piece.center, piece.radius, piece.start_angle, piece.sweep, c + 1.0)[0]
-        )
+            d = float(geometry.min_clearance_segments(self.geometry, piece.start, piece.end, c)[0])
+        else:
+            d = float(geometry.min_clearance_arcs(self.geometry, piece.center, piece.radius, piece.start_angle, piece.sweep, c)[0])
+        return d if d < c else math.inf
+
+    def motion_clearances(self, start: np.ndarray, heading: np.ndarray, curvature: np.ndarray, length: np.ndarray) -> np.ndarray:
+        """:meth:`motion_clearance` of N constant-curvature motions at once (inf where ``length`` is 0)."""
+        c = self.scene.clearance + NEAR
+        out = np.full(len(length), np.inf)
+        line = (curvature == 0.0) & (length > 0)
+        arc = (curvature != 0.0) & (length > 0)
+        if line.any():
+            u = np.stack([np.cos(heading[line]), np.sin(heading[line])], axis=1)
+            out[line] = geometry.min_clearance_segments(self.geometry, start[line], start[line] + length[line, None] * u, c)
+        if arc.any():
+            k, h, p = curvature[arc], heading[arc], start[arc]
+            r = 1.0 / np.abs(k)
+            d = np.where(k > 0, 1.0, -1.0)
+            center = p + (d * r)[:, None] * np.stack([-np.sin(h), np.cos(h)], axis=1)
+            out[arc] = geometry.min_clearance_arcs(self.geometry, center, r, h - d * math.pi / 2, d * length[arc] / r, c)
+        out[out >= c] = np.inf
+        return out
+
+    def clearances(self, points: np.ndarray) -> np.ndarray:
+        """:meth:`clearance` of N points at once (signed: negative inside an obstacle), in numpy."""
+        return self.geometry.signed_clearance(points)
 
     def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float,
               outside: bool = False) -> np.ndarray:
@@ -142,6 +165,45 @@ class World:
             best = np.minimum(best, near_t.min(axis=1))
         return best
 
+    def lidars(self, x: np.ndarray, y: np.ndarray, heading_rad: np.ndarray, n_rays: int, max_range: float,
+               fov_rad: float, outside: np.ndarray) -> np.ndarray:
+        """:meth:`lidar` of N robots at once: (N, n_rays). Only (robot, edge) pairs in range (and facing the
+        robot, where it is outside every obstacle) are intersected, so the work follows the edges near each."""
+        n = len(x)
+        out = np.full((n, n_rays), float(max_range))
+        if n == 0 or n_rays == 0:
+            return out
+        offsets = ray_offsets(n_rays, fov_rad)
+        angles = heading_rad[:, None] + offsets[None]
+        dx, dy = np.cos(angles), np.sin(angles)
+        ax = self._sax[None] - x[:, None]
+        ay = self._say[None] - y[:, None]
+        near = (self._lo_x[None] <= (x + max_range)[:, None]) & (self._hi_x[None] >= (x - max_range)[:, None])
+        near &= (self._lo_y[None] <= (y + max_range)[:, None]) & (self._hi_y[None] >= (y - max_range)[:, None])
+        near &= self._is_wall[None] | ~outside[:, None] | (self._ssx[None] * ay - self._ssy[None] * ax > 0)
+        robot, edge = np.nonzero(near)
+        if len(robot):
+            ssx, ssy = self._ssx[edge][:, None], self._ssy[edge][:, None]
+            pax, pay = ax[robot, edge][:, None], ay[robot, edge][:, None]
+            rdx, rdy = dx[robot], dy[robot]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / (rdx * ssy - rdy * ssx)
+                t = (pax * ssy - pay * ssx) * inv
+                s = (pax * rdy - pay * rdx) * inv
+            t[~((t >= 0) & (s >= 0) & (s <= 1))] = np.inf
+            first = np.flatnonzero(np.r_[True, robot[1:] != robot[:-1]])
+            out[robot[first]] = np.minimum(np.minimum.reduceat(t, first, axis=0), float(max_range))
+        if len(self.disc_r):
+            ox = self.disc_c[None, None, :, 0] - x[:, None, None]
+            oy = self.disc_c[None, None, :, 1] - y[:, None, None]
+            proj = dx[..., None] * ox + dy[..., None] * oy
+            disc = proj * proj - (ox * ox + oy * oy - self.disc_r * self.disc_r)
+            root = np.sqrt(np.maximum(disc, 0.0))
+            near_t = np.where(proj - root >= 0, proj - root, proj + root)
+            near_t[(disc < 0) | (near_t < 0)] = np.inf
+            out = np.minimum(out, near_t.min(axis=2))
+        return out
+
     def lidar_pymunk(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float) -> np.ndarray:
         """The same ranges from Pymunk's one-ray-at-a-time queries (the reference :meth:`lidar` is tested on)."""
         out = np.full(n_rays, float(max_range))
@@ -159,3 +221,57 @@ def ray_offsets(n_rays: int, fov_rad: float) -> np.ndarray:
     if fov_rad >= 2 * math.pi - 1e-9:
         return np.linspace(-math.pi, math.pi, n_rays, endpoint=False)
     return np.linspace(-fov_rad / 2, fov_rad / 2, n_rays)
+
+
+class WorldGeometry:
+    """The obstacles as read back from the Pymunk space, in the arrays the exact kernels of
+    :mod:`sweeper_env.geometry` take (a stand-in for a Scene there): Pymunk stays the authority."""
+
+    def __init__(self, space: pymunk.Space, n_obstacles: int):
+        self.obstacles = range(n_obstacles)  # the kernels need only how many there are
+        edges: dict[int, list] = {}
+        discs = []
+        for shape in space.shapes:
+            index = getattr(shape, "obstacle_index", None)
+            if index is None:
+                continue  # a wall
+            if isinstance(shape, pymunk.Poly):
+                edges.setdefault(index, []).append(np.array([tuple(p) for p in shape.get_vertices()], float))
+            elif isinstance(shape, pymunk.Circle):
+                discs.append((index, tuple(shape.offset), shape.radius))
+        starts, ends, owner = [], [], []
+        for index in sorted(edges):
+            for v in edges[index]:
+                starts.append(v)
+                ends.append(np.roll(v, -1, axis=0))
+                owner.append(np.full(len(v), index))
+        self.edges = ((np.concatenate(starts), np.concatenate(ends), np.concatenate(owner)) if starts
+                      else (np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int)))
+        self.disc_arrays = (np.array([c for _, c, _ in discs], float).reshape(-1, 2),
+                            np.array([r for _, _, r in discs], float), np.array([i for i, _, _ in discs], int))
+        lo = np.full((n_obstacles, 2), np.inf)
+        hi = np.full((n_obstacles, 2), -np.inf)
+        a, _, o = self.edges
+        np.minimum.at(lo, o, a)
+        np.maximum.at(hi, o, a)
+        c, r, o = self.disc_arrays
+        np.minimum.at(lo, o, c - r[:, None])
+        np.maximum.at(hi, o, c + r[:, None])
+        self.bounding_boxes = (lo, hi)
+
+    def signed_clearance(self, points: np.ndarray) -> np.ndarray:
+        """Distance (N,) from each point to the nearest obstacle, negative inside one (as Pymunk's)."""
+        p = np.asarray(points, float).reshape(-1, 2)
+        best = np.full(len(p), FAR)
+        a, b, owner = self.edges
+        if len(owner):
+            d = geometry.point_segment_distance(p[:, None], a[None], b[None])  # (N, E)
+            side = geometry.cross(b - a, p[:, None] - a[None])  # > 0: inside the CCW edge's half-plane
+            firsts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+            dist = np.minimum.reduceat(d, firsts, axis=1)
+            inside = np.minimum.reduceat(side, firsts, axis=1) > 0
+            best = np.minimum(best, np.where(inside, -dist, dist).min(axis=1))
+        c, r, _ = self.disc_arrays
+        if len(r):
+            best = np.minimum(best, (geometry.norm(p[:, None] - c[None]) - r[None]).min(axis=1))
+        return best

@@ -10,6 +10,7 @@ import numpy as np
 
 from sweeper_env.env import optimum
 from sweeper_env.pieces import Piece
+from sweeper_env.planner import PlanningError
 from sweeper_env.planner.path import Path
 from sweeper_env.scene import Scene
 
@@ -79,6 +80,7 @@ class RobotState:
     time: float = 0.0
     distance: float = 0.0
     cost: float = 0.0
+    steps: int = 0
     clearance: float = math.inf  # to the nearest obstacle, now
     min_clearance: float = math.inf
     done: bool = False
@@ -116,3 +118,24 @@ class Motion:
     @property
     def cost(self) -> float:
         return float(self.collision) + float(self.command.rollover) + float(self.out_of_bounds)
+
+
+def episode_summary(state: RobotState, episode: Episode, cause: str, optimal_time: str = "fastest") -> dict:
+    """The end-of-episode figures. A successful episode is judged against the optimum for its start,
+    heading and goal (computed then: ~15 ms); a failed one reports NaN there (``env.unwrapped.optimum``
+    gives it on demand)."""
+    success = cause == "goal"
+    best_length = best_time = math.nan
+    if success:
+        try:
+            best_length = episode.shortest.length
+            best_time = episode.optimum["time"] if optimal_time == "fastest" else episode.shortest.duration(episode.scene.max_speed)
+        except PlanningError:
+            pass  # a drawn heading the planner finds no path from (1 in 1,000): no yardstick
+    return {
+        "is_success": success, "cause": cause, "path_length": state.distance, "path_time": state.time,
+        "start_distance": episode.start_distance, "optimal_length": best_length, "optimal_time": best_time,
+        "length_ratio": state.distance / best_length if success else math.nan,
+        "time_ratio": state.time / best_time if success else math.nan,
+        "min_clearance": state.min_clearance, "total_cost": state.cost,
+    }

@@ -19,13 +19,18 @@ from sweeper_env.robot import speed_limit
 
 @dataclass(frozen=True)
 class Part:
-    """A named slice of the observation: ``size`` values in [``low``, ``high``] computed by ``values(env)``."""
+    """A named slice of the observation: ``size`` values in [``low``, ``high``].
+
+    ``values(env)`` computes them for a :class:`SweeperEnv`; ``batch(venv)`` for every robot of a
+    :class:`SweeperVectorEnv` at once, as an (N, size) array, with the same arithmetic.
+    """
 
     name: str
     size: int
     low: float
     high: float
     values: Callable[[object], Sequence[float]]
+    batch: Callable[[object], np.ndarray]
 
 
 def _position(env) -> tuple:
@@ -71,16 +76,55 @@ def _lidar(env) -> np.ndarray:
     return env.lidar_ranges() / env.lidar_range
 
 
+def _position_batch(v) -> np.ndarray:
+    x0, y0, x1, y1 = v.scene.bounds
+    return np.stack([2 * (v.x - x0) / (x1 - x0) - 1, 2 * (v.y - y0) / (y1 - y0) - 1], axis=1)
+
+
+def _heading_batch(v) -> np.ndarray:
+    return np.stack([np.cos(v.heading), np.sin(v.heading)], axis=1)
+
+
+def _speed_batch(v) -> np.ndarray:
+    return (v.speed / v.v0)[:, None]
+
+
+def _curvature_batch(v) -> np.ndarray:
+    return (v.curvature / v.k_max)[:, None]
+
+
+def _speed_limit_batch(v) -> np.ndarray:
+    k = v.curvature
+    with np.errstate(divide="ignore"):
+        limit = np.where(k != 0.0, speed_limit(1.0 / np.abs(k), v.v0), v.v0)
+    return (limit / v.v0)[:, None]
+
+
+def _goal_batch(v) -> np.ndarray:
+    target = v.next_target()
+    c, s = np.cos(v.heading), np.sin(v.heading)
+    dx, dy = target[:, 0] - v.x, target[:, 1] - v.y
+    forward, left = c * dx + s * dy, -s * dx + c * dy
+    dist = np.hypot(forward, left)
+    safe = np.where(dist > 0, dist, 1.0)
+    cb, sb = np.where(dist > 0, forward / safe, 1.0), np.where(dist > 0, left / safe, 0.0)
+    return np.stack([forward / v.diagonal, left / v.diagonal, dist / v.diagonal, cb, sb], axis=1)
+
+
+def _lidar_batch(v) -> np.ndarray:
+    return v.lidar_ranges() / v.lidar_range
+
+
 def default_parts(n_rays: int) -> list[Part]:
     """The parts of the observation, in the flat vector's order."""
     return [
-        Part("position", 2, -1.0, 1.0, _position),
-        Part("heading", 2, -1.0, 1.0, _heading),
-        Part("speed", 1, 0.0, 1.0, _speed),
-        Part("curvature", 1, -1.0, 1.0, _curvature),
-        Part("speed_limit", 1, 0.0, 1.0, _speed_limit),
-        Part("goal", 5, -1.0, 1.0, _goal),
-        Part("lidar", n_rays, 0.0, 1.0, _lidar),
+        Part("position", 2, -1.0, 1.0, _position, _position_batch),
+        Part("heading", 2, -1.0, 1.0, _heading, _heading_batch),
+        Part("speed", 1, 0.0, 1.0, _speed, _speed_batch),
+        Part("curvature", 1, -1.0, 1.0, _curvature, _curvature_batch),
+        Part("speed_limit", 1, 0.0, 1.0, _speed_limit, _speed_limit_batch),
+        Part("goal", 5, -1.0, 1.0, _goal, _goal_batch),
+        Part("lidar", n_rays, 0.0, 1.0, _lidar, _lidar_batch),
     ]
 
 
@@ -114,6 +158,17 @@ class Observation:
         flat = flat.astype(np.float32)
         if self.layout == "dict":
             return {p.name: flat[s] for p, s in zip(self.parts, self._slices)}
+        return flat
+
+    def observe_batch(self, venv):
+        """The observations of every robot of a vector env, stacked (N, size) (or a dict of such)."""
+        flat = np.empty((venv.num_envs, self.size))
+        for p, s in zip(self.parts, self._slices):
+            flat[:, s] = p.batch(venv)
+        np.clip(flat, self.low, self.high, out=flat)
+        flat = flat.astype(np.float32)
+        if self.layout == "dict":
+            return {p.name: flat[:, s] for p, s in zip(self.parts, self._slices)}
         return flat
 
     def index(self, name: str) -> slice:

@@ -13,7 +13,7 @@ from gymnasium import spaces
 
 from sweeper_env import geometry
 from sweeper_env.env import optimum
-from sweeper_env.env.episode import Command, Episode, Motion, RobotState
+from sweeper_env.env.episode import Command, Episode, Motion, RobotState, episode_summary
 from sweeper_env.env.observation import Observation, default_parts
 from sweeper_env.pieces import Line, inside_bounds, motion_piece
 from sweeper_env.planner import PlanningError, planner_for
@@ -27,6 +27,9 @@ from sweeper_env.world import World, ray_offsets
 MIN_RANDOM_SEPARATION = 50.0
 #: Tries before random-task sampling gives up on a scene (it then names the scene's problem).
 MAX_DRAWS = 1000
+#: A curvature action smaller than this is straight: radii beyond 10 / STRAIGHT = 1e7 would only be float
+#: noise (a policy's 1e-15), and distances to an arc of radius 1e14 cannot be computed to the clearance.
+STRAIGHT = 1e-6
 
 
 class SweeperEnv(gym.Env):
@@ -70,7 +73,8 @@ class SweeperEnv(gym.Env):
     | 0 | forward speed | 0 | 5 |
     | 1 | curvature (1 / turning radius) | -1/10 (right) | +1/10 (left, counter-clockwise) |
 
-    Actions outside [-1, 1] are clipped; NaN, infinite or non-numeric actions raise ``ValueError``.
+    Actions outside [-1, 1] are clipped, and a curvature action below 1e-6 in size is straight; NaN,
+    infinite or non-numeric actions raise ``ValueError``.
 
     ## Observation Space
 
@@ -240,21 +244,32 @@ class SweeperEnv(gym.Env):
     # -- episode --------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        if self.world is None:
-            self.world = World(self.scene)  # static obstacles: nothing in the world changes between episodes
-        self._episode = self._make_episode(dict(options or {}))
+        self.new_episode(seed=seed, options=options)
         start = self._episode.start
         x, y = float(start[0]), float(start[1])
         here = self.world.clearance(x, y)
         self._state = RobotState(x, y, self._episode.heading, clearance=here, min_clearance=here)
+        # gym.make's TimeLimit truncates at the registered max_episode_steps; truncating here at the same
+        # step carries the episode's summary along (TimeLimit itself adds none)
+        limit = getattr(self.spec, "max_episode_steps", None)
+        self._max_steps = limit if limit is not None and limit > 0 else math.inf
         self._potential = self._episode.distance_to_go.at(x, y, 0)
         self._trail = [(x, y)]
         info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": self._state.min_clearance, "cost": 0.0,
-                "start": (x, y), "start_heading": self._episode.heading, "goal": tuple(self._episode.goal)}
+                "start": (x, y), "start_heading": self._episode.heading, "goal": tuple(self._episode.goal),
+                "start_distance": self._episode.start_distance}
         if self.render_mode == "human":
             self.render()
         return self.observation.observe(self), info
+
+    def new_episode(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Episode:
+        """Seed (if given) and draw the next episode, without placing the robot or observing: what reset
+        does first, and all a batched stepper (:class:`SweeperVectorEnv`) needs of this env."""
+        super().reset(seed=seed)
+        if self.world is None:
+            self.world = World(self.scene)  # static obstacles: nothing in the world changes between episodes
+        self._episode = self._make_episode(dict(options or {}))
+        return self._episode
 
     def _make_episode(self, options: dict) -> Episode:
         unknown = set(options) - {"start", "heading", "goal"}
@@ -376,6 +391,7 @@ class SweeperEnv(gym.Env):
     def _advance(self, motion: Motion) -> bool:
         """Move the robot and book the step; returns whether the last target was reached."""
         st = self.state
+        st.steps += 1
         st.x, st.y, st.heading = motion.end
         st.speed, st.curvature = motion.command.speed, motion.command.curvature
         st.time += motion.elapsed
@@ -409,7 +425,7 @@ class SweeperEnv(gym.Env):
             return True, False, cause
         if reached_goal:
             return True, False, "goal"
-        if self.state.time >= self.episode.time_limit - 1e-9:
+        if self.state.time >= self.episode.time_limit - 1e-9 or self.state.steps >= self._max_steps:
             return False, True, "time_limit"
         return False, False, None
 
@@ -424,25 +440,7 @@ class SweeperEnv(gym.Env):
         return info
 
     def _summary(self, cause: str) -> dict:
-        """The end-of-episode figures. A successful episode is judged against the optimum for its start,
-        heading and goal (computed then: ~15 ms); a failed one reports NaN there (``env.unwrapped.optimum``
-        gives it on demand)."""
-        st, ep = self.state, self.episode
-        success = cause == "goal"
-        best_length = best_time = math.nan
-        if success:
-            try:
-                best_length = ep.shortest.length
-                best_time = ep.optimum["time"] if self.optimal_time_kind == "fastest" else ep.shortest.duration(self.v0)
-            except PlanningError:
-                pass  # a drawn heading the planner finds no path from (1 in 1,000): no yardstick
-        return {
-            "is_success": success, "cause": cause, "path_length": st.distance, "path_time": st.time,
-            "start_distance": ep.start_distance, "optimal_length": best_length, "optimal_time": best_time,
-            "length_ratio": st.distance / best_length if success else math.nan,
-            "time_ratio": st.time / best_time if success else math.nan,
-            "min_clearance": st.min_clearance, "total_cost": st.cost,
-        }
+        return episode_summary(self.state, self.episode, cause, self.optimal_time_kind)
 
     # -- rendering ------------------------------------------------------------------------------------
 
@@ -488,6 +486,7 @@ def _decode(action) -> tuple[float, float]:
     a0, a1 = (float(v) for v in a.ravel())
     if not (math.isfinite(a0) and math.isfinite(a1)):
         raise ValueError(f"action must be finite, got {action!r}")
+    a1 = 0.0 if abs(a1) < STRAIGHT else a1
     return min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
 
 

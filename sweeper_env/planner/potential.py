@@ -257,7 +257,7 @@ class GoalPotential:
         v = self.values
         a, b, c, d = v[k], v[k + ny], v[k + 1], v[k + ny + 1]
         if a != a or b != b or c != c or d != d:  # NaN: a corner not computed yet
-            self.grid_values(self._block(i, j))
+            self.grid_values(self.block(i, j))
             a, b, c, d = v[k], v[k + ny], v[k + 1], v[k + ny + 1]
         if not (a < math.inf and b < math.inf and c < math.inf and d < math.inf):
             a, b, c, d = _fill_margin(np.array([a, b, c, d]), s)
@@ -280,7 +280,7 @@ class GoalPotential:
         fx, fy = f[:, 0], f[:, 1]
         return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
 
-    def _block(self, i: int, j: int, reach: int = BLOCK) -> np.ndarray:
+    def block(self, i: int, j: int, reach: int = BLOCK) -> np.ndarray:
         """Grid points around cell (i, j): computed together, one batched call costs about what one does."""
         nx, ny = self.shape
         ii = np.arange(max(i - reach + 1, 0), min(i + reach + 1, nx))
@@ -303,6 +303,29 @@ def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
         return corners
     best = np.min(np.where(finite[None], corners[None] + gap, np.inf), axis=1)
     return np.where(finite, corners, best)
+
+
+def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,
+                   potential_of_row) -> np.ndarray:
+    """:meth:`GoalPotential.at` for N points at once, the n-th read from row ``rows[n]`` of ``matrix``
+    (where ``potential_of_row(r)`` keeps its grid values); missing corners are computed on the way."""
+    s = departures.spacing
+    nx, ny = departures.shape
+    px = np.clip((x - departures.origin[0]) / s, 0.0, nx - 1 - 1e-9)
+    py = np.clip((y - departures.origin[1]) / s, 0.0, ny - 1 - 1e-9)
+    i, j = px.astype(int), py.astype(int)
+    fx, fy = px - i, py - j
+    k = i * ny + j
+    corners = np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
+    v = matrix[rows[:, None], corners]
+    for n in np.flatnonzero(np.isnan(v).any(axis=1)):
+        potential = potential_of_row(rows[n])
+        block = potential.block(i[n], j[n])
+        matrix[rows[n], block] = potential.grid_values(block)
+        v[n] = matrix[rows[n], corners[n]]
+    for n in np.flatnonzero(~np.isfinite(v).all(axis=1)):
+        v[n] = _fill_margin(v[n], s)
+    return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
 
 
 class TourPotential:
