@@ -1,6 +1,7 @@
 """The scene: obstacles as plain data, the bounds, the clearance and the robot's limits.
 
-The CUMCM-2012 scene ships as ``data/cumcm2012.json``; users load their own with :func:`load_scene`.
+The CUMCM-2012 scene ships as ``data/cumcm2012.json``; users load their own with :func:`load_scene`, and
+:func:`random_scene` makes seeded scenes of any size for scaling runs.
 """
 
 from sweeper_env.scene.model import (
@@ -12,6 +13,7 @@ from sweeper_env.scene.model import (
     load_scene,
     scene_from_dict,
 )
+from sweeper_env.scene.generate import random_scene
 
 __all__ = [
     "Circle",
@@ -20,5 +22,6 @@ __all__ = [
     "SceneError",
     "default_scene",
     "load_scene",
+    "random_scene",
     "scene_from_dict",
 ]
