@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sweeper_env.spatial import BoxGrid, ranges
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -242,27 +244,71 @@ def _scene_arrays(scene):
 
 
 def _inside_candidates(scene, points, i, e):
-    """Items among broad-phase pairs (item i, edge e) whose point lies strictly inside that edge's polygon.
+    """(item, polygon) among broad-phase pairs (item i, edge e) where the item's point lies strictly inside.
 
     Pairs come grouped by item then edge, so each (item, polygon) group is contiguous.
     """
     _, _, _, starts, ends, owner, _, _, _, _ = _scene_arrays(scene)
     if not len(i):
-        return np.zeros(0, int)
+        return np.zeros(0, int), np.zeros(0, int)
     s, t = starts[e], ends[e]
     side = (t[:, 0] - s[:, 0]) * (points[i, 1] - s[:, 1]) - (t[:, 1] - s[:, 1]) * (points[i, 0] - s[:, 0])
     key = i * len(scene.obstacles) + owner[e]
     first = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    return i[first][np.minimum.reduceat(side, first) > 0]
+    inside = np.minimum.reduceat(side, first) > 0
+    return i[first][inside], owner[e[first]][inside]
+
+
+#: Below this many item x obstacle pairs, testing every pair beats the grid's bookkeeping.
+DENSE_PAIRS = 20_000
+
+
+def _scene_grid(scene) -> BoxGrid:
+    """The scene's obstacle boxes in a grid of cells about one obstacle in size (cached on the scene)."""
+    grid = scene.__dict__.get("_geometry_grid")
+    if grid is None:
+        lo, hi = _scene_arrays(scene)[:2]
+        x0, y0, x1, y1 = scene.bounds
+        grid = BoxGrid(lo, hi, np.sqrt((x1 - x0) * (y1 - y0) / len(lo)))
+        scene.__dict__["_geometry_grid"] = grid
+    return grid
 
 
 def _broadphase(scene, lo, hi, cutoff):
-    """Candidate pairs: (item, edge) for polygon edges and (item, disc) whose boxes come within ``cutoff``."""
+    """Candidate pairs: (item, edge) for polygon edges and (item, disc) whose boxes come within ``cutoff``.
+
+    Pairs come ordered by item, then edge or disc, whichever way they are found.
+    """
     olo, ohi, is_disc, _, _, owner, _, _, disc_of, _ = _scene_arrays(scene)
-    near = np.all(lo[:, None] <= ohi[None] + cutoff, axis=2) & np.all(hi[:, None] >= olo[None] - cutoff, axis=2)
-    item_e, edge = np.nonzero(near[:, owner]) if len(owner) else (np.zeros(0, int), np.zeros(0, int))
-    item_d, obst = np.nonzero(near & is_disc[None])
-    return item_e, edge, item_d, disc_of[obst]
+    if len(lo) * len(olo) <= DENSE_PAIRS:
+        near = np.all(lo[:, None] <= ohi[None] + cutoff, axis=2) & np.all(hi[:, None] >= olo[None] - cutoff, axis=2)
+        item_e, edge = np.nonzero(near[:, owner]) if len(owner) else (np.zeros(0, int), np.zeros(0, int))
+        item_d, obst = np.nonzero(near & is_disc[None])
+        return item_e, edge, item_d, disc_of[obst]
+    item, obst = _scene_grid(scene).near(lo, hi, cutoff)
+    n_edges = np.bincount(owner, minlength=len(olo))
+    polygon = ~is_disc[obst]
+    which, edge = ranges(np.cumsum(n_edges)[obst[polygon]] - n_edges[obst[polygon]], n_edges[obst[polygon]])
+    return item[polygon][which], edge, item[~polygon], disc_of[obst[~polygon]]
+
+
+def points_in_obstacles(scene, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where points lie in or on obstacles: (point, obstacle) index pairs, in order, exactly where
+    :func:`points_to_obstacles` is 0 (the same arithmetic, on the broad phase's pairs only).
+    """
+    points = np.asarray(points, float).reshape(-1, 2)
+    if not len(points) or not scene.obstacles:
+        return np.zeros(0, int), np.zeros(0, int)
+    _, _, _, starts, ends, owner, centers, radii, _, _ = _scene_arrays(scene)
+    # A hair of cutoff keeps a point that rounding puts on an edge from slipping just outside its box.
+    i, e, j, k = _broadphase(scene, points, points, 1e-9)
+    on_edge = point_segment_distance(points[i], starts[e], ends[e]) == 0
+    inside = _inside_candidates(scene, points, i, e)
+    in_disc = np.maximum(norm(points[j] - centers[k]) - radii[k], 0.0) == 0
+    point = np.concatenate([i[on_edge], inside[0], j[in_disc]])
+    obstacle = np.concatenate([owner[e[on_edge]], inside[1], scene.disc_arrays[2][k[in_disc]]])
+    pair = np.unique(point * len(scene.obstacles) + obstacle)  # a vertex lies on two edges of its polygon
+    return pair // len(scene.obstacles), pair % len(scene.obstacles)
 
 
 def _point_segment_dist2(px, py, ax, ay, dx, dy, inv_len2):
@@ -304,7 +350,7 @@ def min_clearance_segments(scene, a, b, cutoff):
     i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
     if len(i):
         np.minimum.at(out, i, _segment_pair_distance(a[i], b[i], starts[e], ends[e]))
-        out[_inside_candidates(scene, a, i, e)] = 0.0  # wholly inside a polygon: no edge is crossed
+        out[_inside_candidates(scene, a, i, e)[0]] = 0.0  # wholly inside a polygon: no edge is crossed
     if len(j):
         np.minimum.at(out, j, np.maximum(point_segment_distance(centers[k], a[j], b[j]) - radii[k], 0.0))
     return out
@@ -357,7 +403,7 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
     if len(i):
         d = _arc_pair_distance(center[i, 0], center[i, 1], radius[i], start[i], sweep_signed[i], starts[e], ends[e])
         np.minimum.at(out, i, d)
-        out[_inside_candidates(scene, arc_point(center, radius, start), i, e)] = 0.0
+        out[_inside_candidates(scene, arc_point(center, radius, start), i, e)[0]] = 0.0
     if len(j):
         d = point_arc_distance(centers[k], center[j], radius[j], start[j], sweep_signed[j]) - radii[k]
         np.minimum.at(out, j, np.maximum(d, 0.0))

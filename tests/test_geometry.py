@@ -1,11 +1,15 @@
 """The planner's exact distance functions against shapely and dense sampling."""
 
+import math
+
 import numpy as np
+import pytest
 import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from sweeper_env import geometry
+from sweeper_env.scene.generate import random_scene
 
 coord = st.floats(-50, 50, allow_nan=False)
 
@@ -69,3 +73,31 @@ def test_scene_distances_match_shapely(scene):
         else:
             ref = np.maximum(np.hypot(*(pts - o.center).T) - o.radius, 0)
         assert np.allclose(d[:, k], ref, atol=1e-9)
+
+
+@pytest.mark.parametrize("n", [12, 200])
+def test_grid_broadphase_finds_the_dense_pairs(monkeypatch, n):
+    scene = random_scene(n, 7)
+    rng = np.random.default_rng(n)
+    side = scene.bounds[2]
+    a = rng.uniform(-50, side + 50, (2000, 2))
+    b = a + rng.normal(0, side / 5, a.shape)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    for cutoff in (0.0, 10.0):
+        monkeypatch.setattr(geometry, "DENSE_PAIRS", math.inf)
+        dense = geometry._broadphase(scene, lo, hi, cutoff)
+        monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
+        grid = geometry._broadphase(scene, lo, hi, cutoff)
+        for x, y in zip(dense, grid):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_points_in_obstacles_are_the_zero_distances(scene):
+    # The vertices include some lying on another obstacle's edge (obstacles 10 and 11 touch).
+    for s in (scene, random_scene(60, 1)):
+        pts = np.concatenate([s.edges[0], s.disc_arrays[0], np.random.default_rng(0).uniform(0, s.bounds[2], (3000, 2))])
+        point, obstacle = geometry.points_in_obstacles(s, pts)
+        expected = np.argwhere(s.obstacle_distances(pts) == 0)
+        found = np.c_[point, obstacle]
+        assert len(found) > len(s.edges[0])
+        np.testing.assert_array_equal(found[np.lexsort(found.T[::-1])], expected)
