@@ -18,6 +18,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
+from sweeper_env.planner.cull import cone_candidates, raster_for
 from sweeper_env.planner.path import Arc, Line, Path
 from sweeper_env.scene import Scene
 
@@ -58,7 +59,12 @@ def pose_terminal(point: np.ndarray, heading_rad: float, radius: float, start: b
 
 
 class TangentGraph:
-    """The scene's static tangent graph; :meth:`shortest` answers queries between terminals."""
+    """The scene's static tangent graph; :meth:`shortest` answers queries between terminals.
+
+    The build checks exactly only the candidates :mod:`~sweeper_env.planner.cull` cannot rule out (the
+    common tangents the normal cones allow, not blocked on the occlusion raster): the same graph as checking
+    every pair of circles, at a cost that grows gently with the number of obstacles.
+    """
 
     def __init__(self, scene: Scene):
         self.scene = scene
@@ -87,16 +93,19 @@ class TangentGraph:
         self.owner = np.array(owner, int)
         self.centers = np.array(centers, float).reshape(-1, 2)
         self.radii = np.array(radii, float)
+        self.raster = raster_for(scene)
         self._build()
 
     # -- checks -----------------------------------------------------------------------------------------
 
-    def _segments_ok(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def _segments_ok(self, a: np.ndarray, b: np.ndarray, cull: bool = True) -> np.ndarray:
         if len(a) == 0:
             return np.zeros(0, bool)
         ok = self.scene.inside_bounds(a) & self.scene.inside_bounds(b)
+        if cull and self.raster is not None:
+            ok[ok] = ~self.raster.blocked(a[ok], b[ok])
         c = self.scene.clearance
-        ok &= geometry.min_clearance_segments(self.scene, a, b, c) >= c - TOL
+        ok[ok] = geometry.min_clearance_segments(self.scene, a[ok], b[ok], c) >= c - TOL
         return ok
 
     def _arcs_ok(self, center, radius, start, sweep_signed) -> np.ndarray:
@@ -107,10 +116,11 @@ class TangentGraph:
         ok &= geometry.min_clearance_arcs(self.scene, center, radius, start, sweep_signed, c) >= c - TOL
         return ok
 
-    def _tangents(self, centers, radii, cf, df, ct, dt):
+    def _tangents(self, centers, radii, cf, df, ct, dt, cull: bool = True):
         """Legal tangent lines for flat candidate lists (from circle, direction, to circle, direction).
 
-        Returns the kept candidates' index and their tangent points on both circles.
+        Returns the kept candidates' index and their tangent points on both circles. ``cull=False`` skips the
+        occlusion raster, for candidates it has seen already.
         """
         t1, t2, _, ok = geometry.bitangents(centers[cf], radii[cf], df, centers[ct], radii[ct], dt)
         # A tangent point outside its vertex's normal cone is inside the margin: drop it before the exact check.
@@ -121,27 +131,38 @@ class TangentGraph:
             off = np.mod(np.arctan2(rel[:, 1], rel[:, 0]) - self.cone_start[sc], 2 * np.pi)
             ok[static] &= (off <= self.cone_width[sc] + 1e-9) | (off >= 2 * np.pi - 1e-9)
         keep = np.flatnonzero(ok)
-        keep = keep[self._segments_ok(t1[keep], t2[keep])]
+        keep = keep[self._segments_ok(t1[keep], t2[keep], cull)]
         return keep, t1[keep], t2[keep]
 
     # -- static part ------------------------------------------------------------------------------------
 
+    def _alive(self) -> np.ndarray:
+        """Circles whose centre is in or on no obstacle but its own: a buried vertex has no legal tangent point."""
+        point, obstacle = geometry.points_in_obstacles(self.scene, self.centers)
+        alive = np.ones(len(self.radii), bool)
+        alive[point[obstacle != self.owner[point]]] = False
+        return alive
+
+    def _candidates(self, ids: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Bitangent candidates (cf, df, ct, dt) between circles ``ids`` that may be legal.
+
+        Those the normal cones allow and no sampled point puts inside a margin, both ways along each line, in
+        the all-pairs order (direction combination, from circle, to circle) so nodes number as they always did.
+        """
+        cf, df, ct, dt, t1, t2 = cone_candidates(self.centers, self.radii, self.cone_start, self.cone_width, ids)
+        if self.raster is not None:
+            # Lines leaving the bounds are the exact test's to reject; the raster only samples inside them.
+            inside = self.scene.inside_bounds(t1) & self.scene.inside_bounds(t2)
+            blocked = np.zeros(len(cf), bool)
+            blocked[inside] = self.raster.blocked(t1[inside], t2[inside])
+            cf, df, ct, dt = cf[~blocked], df[~blocked], ct[~blocked], dt[~blocked]
+        cf, df, ct, dt = np.r_[cf, ct], np.r_[df, -dt], np.r_[ct, cf], np.r_[dt, -df]
+        order = np.lexsort((ct, cf, 2 * (df < 0) + (dt < 0)))
+        return cf[order], df[order], ct[order], dt[order]
+
     def _build(self) -> None:
-        n = len(self.radii)
-        # A vertex buried inside another obstacle can carry no legal tangent point: drop it early.
-        alive = np.ones(n, bool)
-        if n:
-            d = self.scene.obstacle_distances(self.centers)
-            d[np.arange(n), self.owner] = np.inf
-            alive = d.min(axis=1) > 0
-        ids = np.flatnonzero(alive)
-        I, J = np.meshgrid(ids, ids, indexing="ij")
-        off = I != J
-        I, J = I[off], J[off]
-        cf, ct = np.tile(I, 4), np.tile(J, 4)
-        df = np.repeat([1.0, 1.0, -1.0, -1.0], len(I))
-        dt = np.repeat([1.0, -1.0, 1.0, -1.0], len(I))
-        keep, t1, t2 = self._tangents(self.centers, self.radii, cf, df, ct, dt)
+        cf, df, ct, dt = self._candidates(np.flatnonzero(self._alive()))
+        keep, t1, t2 = self._tangents(self.centers, self.radii, cf, df, ct, dt, cull=False)
         m = len(keep)
         circle = np.r_[cf[keep], ct[keep]]
         point = np.concatenate([t1, t2]).reshape(-1, 2)

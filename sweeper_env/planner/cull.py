@@ -1,0 +1,190 @@
+"""Broad-phase culling for the tangent graph's build: drop bitangent candidates that cannot be legal, cheaply.
+
+Both culls only ever drop candidates the exact tests would reject, so the graph is the one the all-pairs build
+gives. :func:`cone_candidates` keeps a pair of circles and a direction combination only where both tangent
+points can lie in their vertices' normal cones: between two convex inflated obstacles that leaves the few
+common tangents (2 outer, 2 inner), not every vertex against every vertex. :class:`OcclusionRaster` then drops
+tangents that run through another obstacle's margin, by sampling them in a raster of cells known to be inside
+some margin.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sweeper_env import geometry
+from sweeper_env.scene import Scene
+from sweeper_env.spatial import ranges, rectangles
+
+#: Direction combinations (from circle, to circle) in the order the all-pairs build lists them.
+COMBOS = ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0))
+#: Slack of the cone prefilter (sine of an angle); the exact cone test allows 1e-9 rad, this is far looser.
+CONE_SLACK = 1e-7
+#: A blocked cell is this much nearer an obstacle than the clearance everywhere: far above rounding error.
+MARGIN = 1e-6
+#: Cells between a segment's samples at the finest: a margin thinner than that may slip between, costing speed.
+STEP = 2.0
+#: Scenes with fewer obstacles build faster without an occlusion raster than with one.
+RASTER_MIN_OBSTACLES = 24
+#: The raster's cells at most (a 4 MB boolean array).
+RASTER_MAX_CELLS = 4_000_000
+#: Pairs of circles handled at once: arrays this long stay in cache (four times larger runs twice as slow).
+CHUNK = 1 << 16
+
+
+def _in_cone(rx, ry, slack, cone_from, cone_to, full) -> np.ndarray:
+    """Whether directions (rx, ry) lie in the normal cones (gathered per direction), up to ``slack``.
+
+    A polygon's vertex cone is narrower than pi: the wedge left of its first edge normal and right of its
+    second. A disc's cone is the whole circle.
+    """
+    fx, fy = cone_from
+    tx, ty = cone_to
+    return full | ((fx * ry - fy * rx >= slack) & (rx * ty - ry * tx >= slack))
+
+
+def cone_candidates(centers: np.ndarray, radii: np.ndarray, cone_start: np.ndarray, cone_width: np.ndarray,
+                    ids: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Tangent lines between circles ``ids`` whose tangent points may both lie in their normal cones.
+
+    Returns (cf, df, ct, dt, t1, t2): from circle, its direction, to circle, its direction, and both tangent
+    points (to rounding), one entry per line with cf < ct; the reverse line (ct, -dt, cf, -df) has the same
+    tangent points and cone tests. Every candidate that passes the exact cone test is among them.
+    """
+    cone_from = geometry.unit(cone_start).T
+    cone_to = geometry.unit(cone_start + cone_width).T
+    full = cone_width > np.pi
+    ids = np.asarray(ids, int)
+    # Circle ids[p] pairs with ids[p + 1:]; cut the rows into chunks of about CHUNK pairs.
+    partners = len(ids) - 1 - np.arange(len(ids))
+    bounds = np.searchsorted(np.cumsum(partners), np.arange(0, partners.sum(), CHUNK), side="right")
+    out = []
+    for r0, r1 in zip(bounds, np.append(bounds[1:], len(ids))):
+        which, pos = ranges(np.arange(r0, r1) + 1, partners[r0:r1])
+        i, j = ids[r0 + which], ids[pos]
+        dx, dy = centers[j, 0] - centers[i, 0], centers[j, 1] - centers[i, 1]
+        d2 = dx * dx + dy * dy
+        ri, rj = radii[i], radii[j]
+        cone_i = (cone_from[:, i], cone_to[:, i], full[i])
+        for d1, d2_dir in COMBOS:
+            k = d2_dir * rj - d1 * ri
+            s2 = d2 - k * k
+            s = np.sqrt(np.maximum(s2, 0.0))
+            nx, ny = k * dx - s * dy, k * dy + s * dx  # the line's left normal, times dist^2
+            # No line where one circle lies inside the other (the exact test needs |k| / dist <= 1 + 1e-12).
+            ok = (s2 >= -1e-9 * d2) & (d2 > 0) & _in_cone(-d1 * nx, -d1 * ny, -CONE_SLACK * d2, *cone_i)
+            keep = np.flatnonzero(ok)
+            cj = j[keep]
+            n = np.c_[nx[keep], ny[keep]]
+            keep = keep[_in_cone(-d2_dir * n[:, 0], -d2_dir * n[:, 1], -CONE_SLACK * d2[keep],
+                                 cone_from[:, cj], cone_to[:, cj], full[cj])]
+            n = np.c_[nx[keep], ny[keep]] / d2[keep, None]
+            ci, cj = i[keep], j[keep]
+            t1 = centers[ci] - (d1 * radii[ci])[:, None] * n
+            t2 = centers[cj] - (d2_dir * radii[cj])[:, None] * n
+            out.append((ci, np.full(len(keep), d1), cj, np.full(len(keep), d2_dir), t1, t2))
+    if not out:
+        return (np.zeros(0, int), np.zeros(0), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)))
+    return tuple(np.concatenate(x) for x in zip(*out))
+
+
+class OcclusionRaster:
+    """Square cells over the bounds, marked where every point is nearer than ``clearance - MARGIN`` to an obstacle.
+
+    A segment with a point in a marked cell comes too near that obstacle, so it is illegal; a segment whose
+    samples miss every marked cell proves nothing and goes on to the exact check.
+    """
+
+    def __init__(self, scene: Scene, cell: float):
+        self.scene = scene
+        self.cell = float(cell)
+        x0, y0, x1, y1 = scene.bounds
+        self.origin = np.array([x0, y0], float)
+        # One cell more than fits, so a point on the upper bounds (or a rounding error past them) has one.
+        self.shape = np.floor(np.array([x1 - x0, y1 - y0]) / self.cell).astype(int) + 2
+        # A cell's points lie within half its diagonal of its centre; distance is 1-Lipschitz.
+        self.threshold = scene.clearance - MARGIN - self.cell * np.sqrt(0.5)
+        self.blocked_cells = np.zeros(self.shape, bool)
+        lo, hi, is_disc = geometry._scene_arrays(scene)[:3]
+        grow = max(self.threshold, 0.0)
+        c0 = np.maximum(np.ceil((lo - grow - self.origin) / self.cell - 0.5), 0).astype(int)
+        c1 = np.minimum(np.floor((hi + grow - self.origin) / self.cell - 0.5), self.shape - 1).astype(int)
+        obstacle, cx, cy = rectangles(c0, c1)
+        centre = self.origin + (np.c_[cx, cy] + 0.5) * self.cell
+        near = np.zeros(len(obstacle), bool)
+        disc = is_disc[obstacle]
+        near[disc] = self._disc_distance(obstacle[disc], centre[disc]) < self.threshold
+        near[~disc] = self._polygon_distance(obstacle[~disc], centre[~disc]) < self.threshold
+        self.blocked_cells[cx[near], cy[near]] = True
+
+    def _disc_distance(self, obstacle, p):
+        centers, radii, _ = self.scene.disc_arrays
+        disc_of = geometry._scene_arrays(self.scene)[8]
+        k = disc_of[obstacle]
+        return geometry.norm(p - centers[k]) - radii[k]
+
+    def _polygon_distance(self, obstacle, p):
+        """Signed distance from points ``p`` to polygons ``obstacle`` (negative inside: minus the depth)."""
+        starts, ends, owner = self.scene.edges
+        n_edges = np.bincount(owner, minlength=len(self.scene.obstacles))
+        first = np.cumsum(n_edges) - n_edges
+        pair, edge = ranges(first[obstacle], n_edges[obstacle])
+        q = p[pair]
+        dist = geometry.point_segment_distance(q, starts[edge], ends[edge])
+        along = ends[edge] - starts[edge]
+        depth = geometry.cross(along, q - starts[edge]) / geometry.norm(along)  # > 0 left of the edge: inside
+        group = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+        inside_depth = np.minimum.reduceat(depth, group)
+        return np.where(inside_depth > 0, -inside_depth, np.minimum.reduceat(dist, group))
+
+    def blocked(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each segment a-b (M, 2), inside the bounds, has a sample in a marked cell.
+
+        Samples come in van der Corput order (the midpoint, the quarter points, the eighth points, ...) until
+        they are STEP cells apart: a long segment's marked cells are a good part of its length, so a
+        blocked segment is caught in a few samples wherever its blockers are, and only the clear ones run on.
+        """
+        out = np.zeros(len(a), bool)
+        x, y = ((a - self.origin) / self.cell).T
+        dx, dy = ((b - a) / self.cell).T
+        samples = np.hypot(dx, dy) / STEP  # how many fit STEP apart
+        live = np.flatnonzero(samples > 1)
+        x, y, dx, dy, samples = x[live], y[live], dx[live], dy[live], samples[live]
+        cells, rows = self.blocked_cells.ravel(), self.shape[1]
+        k = 1
+        while len(live):
+            f = _van_der_corput(k)
+            hit = cells[(x + f * dx).astype(np.intp) * rows + (y + f * dy).astype(np.intp)]
+            out[live[hit]] = True
+            go = ~hit
+            if k & (k + 1) == 0:  # k = 2^m - 1 samples so far: they are length / 2^m apart
+                go &= samples > k + 1
+            live, x, y, dx, dy, samples = live[go], x[go], y[go], dx[go], dy[go], samples[go]
+            k += 1
+        return out
+
+
+def _van_der_corput(k: int) -> float:
+    """The k-th fraction of the base-2 van der Corput sequence: k's binary digits mirrored after the point."""
+    f, scale = 0.0, 1.0
+    while k:
+        scale /= 2
+        f += (k & 1) * scale
+        k >>= 1
+    return f
+
+
+def raster_for(scene: Scene) -> OcclusionRaster | None:
+    """An occlusion raster for scenes big enough that it pays, or None.
+
+    Its cells are clearance / sqrt(2) wide, so one is marked where its centre comes within half the clearance
+    of an obstacle (coarser where that would be too many cells): finer cells catch a few more candidates but
+    take longer to mark than the exact checks they save.
+    """
+    if len(scene.obstacles) < RASTER_MIN_OBSTACLES or scene.clearance <= 2 * MARGIN:  # no margin to mark
+        return None
+    x0, y0, x1, y1 = scene.bounds
+    return OcclusionRaster(scene, max(scene.clearance / np.sqrt(2), np.sqrt((x1 - x0) * (y1 - y0) / RASTER_MAX_CELLS)))
+
+
+__all__ = ["COMBOS", "OcclusionRaster", "cone_candidates", "raster_for"]
