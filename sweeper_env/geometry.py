@@ -277,7 +277,8 @@ def _scene_grid(scene) -> BoxGrid:
 def _broadphase(scene, lo, hi, cutoff):
     """Candidate pairs: (item, edge) for polygon edges and (item, disc) whose boxes come within ``cutoff``.
 
-    Pairs come ordered by item, then edge or disc, whichever way they are found.
+    Pairs come in order of item, each polygon's edges together (the order of obstacles within an item may
+    differ between the dense test and the grid; no caller depends on it).
     """
     olo, ohi, is_disc, _, _, owner, _, _, disc_of, _ = _scene_arrays(scene)
     if len(lo) * len(olo) <= DENSE_PAIRS:

@@ -43,22 +43,23 @@ class BoxGrid:
         return np.floor((p - self.origin) / self.cell).astype(int)
 
     def near(self, lo: np.ndarray, hi: np.ndarray, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
-        """(query, box) pairs whose boxes come within ``cutoff`` on both axes, ordered by query then box.
+        """(query, box) pairs whose boxes come within ``cutoff`` on both axes, in order of query.
 
-        The same pairs as testing every query against every box.
+        The same pairs as testing every query against every box, each once.
         """
         qlo, qhi = lo - cutoff, hi + cutoff
         top = self.shape - 1
-        c0 = np.clip(self._cell_of(qlo), 0, top)
-        c1 = np.clip(self._cell_of(qhi), 0, top)
-        query, cx, cy = rectangles(c0, c1)
+        query, cx, cy = rectangles(np.clip(self._cell_of(qlo), 0, top), np.clip(self._cell_of(qhi), 0, top))
         key = cx * self.shape[1] + cy
         which, slot = ranges(self.start[key], self.start[key + 1] - self.start[key])
-        query, box = query[which], self.boxes[slot]
+        query, box, key = query[which], self.boxes[slot], key[which]
         hit = np.all(qlo[query] <= self.hi[box], axis=1) & np.all(qhi[query] >= self.lo[box], axis=1)
-        # A box spanning several cells a query covers is found once per shared cell: keep one of each.
-        pair = np.unique(query[hit] * len(self.lo) + box[hit])
-        return pair // len(self.lo), pair % len(self.lo)
+        query, box, key = query[hit], box[hit], key[hit]
+        # A box spanning several cells a query covers is found in each: keep it in the one cell that holds the
+        # lower corner of the two boxes' overlap.
+        corner = np.clip(self._cell_of(np.maximum(qlo[query], self.lo[box])), 0, top)
+        once = corner[:, 0] * self.shape[1] + corner[:, 1] == key
+        return query[once], box[once]
 
 
 __all__ = ["BoxGrid", "ranges", "rectangles"]

@@ -88,8 +88,11 @@ def test_grid_broadphase_finds_the_dense_pairs(monkeypatch, n):
         dense = geometry._broadphase(scene, lo, hi, cutoff)
         monkeypatch.setattr(geometry, "DENSE_PAIRS", 0)
         grid = geometry._broadphase(scene, lo, hi, cutoff)
-        for x, y in zip(dense, grid):
-            np.testing.assert_array_equal(x, y)
+        for k in (0, 2):  # (item, edge) pairs, then (item, disc) pairs
+            item, other = grid[k], grid[k + 1]
+            assert np.all(np.diff(item) >= 0)
+            order = np.lexsort((other, item))
+            np.testing.assert_array_equal(np.c_[item, other][order], np.c_[dense[k], dense[k + 1]])
 
 
 def test_points_in_obstacles_are_the_zero_distances(scene):
