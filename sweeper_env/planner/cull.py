@@ -32,15 +32,29 @@ RASTER_MAX_CELLS = 4_000_000
 CHUNK = 1 << 16
 
 
-def _in_cone(rx, ry, slack, cone_from, cone_to, full) -> np.ndarray:
-    """Whether directions (rx, ry) lie in the normal cones (gathered per direction), up to ``slack``.
+class _Side:
+    """One end's circles of a chunk of pairs, set up to test radial directions a delta + b perp(delta) against
+    their normal cones, where delta joins the pair's centres: four cross products serve every (a, b)."""
 
-    A polygon's vertex cone is narrower than pi: the wedge left of its first edge normal and right of its
-    second. A disc's cone is the whole circle.
-    """
-    fx, fy = cone_from
-    tx, ty = cone_to
-    return full | ((fx * ry - fy * rx >= slack) & (rx * ty - ry * tx >= slack))
+    def __init__(self, idx, dx, dy, fx, fy, tx, ty, full):
+        fx, fy, tx, ty = fx[idx], fy[idx], tx[idx], ty[idx]
+        # cross(from, r) and cross(r, to) are linear in r; these are their values at delta and perp(delta).
+        self.from_delta, self.from_perp = fx * dy - fy * dx, fx * dx + fy * dy
+        self.to_delta, self.to_perp = dx * ty - dy * tx, -(dx * tx + dy * ty)
+        self.full = full[idx]
+
+    def in_cone(self, a, b, slack):
+        """Whether a delta - b perp(delta) and a delta + b perp(delta) lie in the cones (in that order), up to
+        ``slack``.
+
+        A polygon's vertex cone is narrower than pi: the wedge left of its first edge normal and right of its
+        second. A disc's cone is the whole circle.
+        """
+        fa, fb = a * self.from_delta, b * self.from_perp
+        ta, tb = a * self.to_delta, b * self.to_perp
+        minus = self.full | ((fa - fb >= slack) & (ta - tb >= slack))
+        plus = self.full | ((fa + fb >= slack) & (ta + tb >= slack))
+        return minus, plus
 
 
 def cone_candidates(centers: np.ndarray, radii: np.ndarray, cone_start: np.ndarray, cone_width: np.ndarray,
@@ -51,9 +65,10 @@ def cone_candidates(centers: np.ndarray, radii: np.ndarray, cone_start: np.ndarr
     points (to rounding), one entry per line with cf < ct; the reverse line (ct, -dt, cf, -df) has the same
     tangent points and cone tests. Every candidate that passes the exact cone test is among them.
     """
-    cone_from = geometry.unit(cone_start).T
-    cone_to = geometry.unit(cone_start + cone_width).T
-    full = cone_width > np.pi
+    # Contiguous 1-D arrays: gathering from them is ten times faster than from columns of a 2-D one.
+    cx, cy = np.ascontiguousarray(centers.T)
+    cones = (np.cos(cone_start), np.sin(cone_start), np.cos(cone_start + cone_width), np.sin(cone_start + cone_width),
+             cone_width > np.pi)
     ids = np.asarray(ids, int)
     # Circle ids[p] pairs with ids[p + 1:]; cut the rows into chunks of about CHUNK pairs.
     partners = len(ids) - 1 - np.arange(len(ids))
@@ -62,27 +77,28 @@ def cone_candidates(centers: np.ndarray, radii: np.ndarray, cone_start: np.ndarr
     for r0, r1 in zip(bounds, np.append(bounds[1:], len(ids))):
         which, pos = ranges(np.arange(r0, r1) + 1, partners[r0:r1])
         i, j = ids[r0 + which], ids[pos]
-        dx, dy = centers[j, 0] - centers[i, 0], centers[j, 1] - centers[i, 1]
+        dx, dy = cx[j] - cx[i], cy[j] - cy[i]
         d2 = dx * dx + dy * dy
-        ri, rj = radii[i], radii[j]
-        cone_i = (cone_from[:, i], cone_to[:, i], full[i])
-        for d1, d2_dir in COMBOS:
-            k = d2_dir * rj - d1 * ri
+        side_i, side_j = _Side(i, dx, dy, *cones), _Side(j, dx, dy, *cones)
+        slack = -CONE_SLACK * d2
+        # Combination (d1, d2)'s line has left normal n = k delta + s perp(delta) (times dist^2), with
+        # k = d2 r_j - d1 r_i and s = sqrt(dist^2 - k^2), and radial directions -d1 n at i and -d2 n at j:
+        # a delta + b s perp(delta) with b = +-1. The two outer lines share k up to sign, the inner ones too.
+        outer, inner = radii[j] - radii[i], radii[j] + radii[i]
+        for k, a_i, a_j, combos in ((outer, -outer, -outer, ((1.0, 1.0, -1, -1), (-1.0, -1.0, 1, 1))),
+                                    (inner, inner, -inner, ((1.0, -1.0, -1, 1), (-1.0, 1.0, 1, -1)))):
             s2 = d2 - k * k
             s = np.sqrt(np.maximum(s2, 0.0))
-            nx, ny = k * dx - s * dy, k * dy + s * dx  # the line's left normal, times dist^2
             # No line where one circle lies inside the other (the exact test needs |k| / dist <= 1 + 1e-12).
-            ok = (s2 >= -1e-9 * d2) & (d2 > 0) & _in_cone(-d1 * nx, -d1 * ny, -CONE_SLACK * d2, *cone_i)
-            keep = np.flatnonzero(ok)
-            cj = j[keep]
-            n = np.c_[nx[keep], ny[keep]]
-            keep = keep[_in_cone(-d2_dir * n[:, 0], -d2_dir * n[:, 1], -CONE_SLACK * d2[keep],
-                                 cone_from[:, cj], cone_to[:, cj], full[cj])]
-            n = np.c_[nx[keep], ny[keep]] / d2[keep, None]
-            ci, cj = i[keep], j[keep]
-            t1 = centers[ci] - (d1 * radii[ci])[:, None] * n
-            t2 = centers[cj] - (d2_dir * radii[cj])[:, None] * n
-            out.append((ci, np.full(len(keep), d1), cj, np.full(len(keep), d2_dir), t1, t2))
+            exists = (s2 >= -1e-9 * d2) & (d2 > 0)
+            in_i, in_j = side_i.in_cone(a_i, s, slack), side_j.in_cone(a_j, s, slack)
+            for d1, d2_dir, b_i, b_j in combos:
+                keep = np.flatnonzero(exists & in_i[b_i > 0] & in_j[b_j > 0])
+                ci, cj, w = i[keep], j[keep], 1 / d2[keep]
+                delta, perp = np.c_[dx[keep], dy[keep]], s[keep, None] * np.c_[-dy[keep], dx[keep]]
+                t1 = centers[ci] + (radii[ci] * w)[:, None] * (a_i[keep, None] * delta + b_i * perp)
+                t2 = centers[cj] + (radii[cj] * w)[:, None] * (a_j[keep, None] * delta + b_j * perp)
+                out.append((ci, np.full(len(keep), d1), cj, np.full(len(keep), d2_dir), t1, t2))
     if not out:
         return (np.zeros(0, int), np.zeros(0), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)), np.zeros((0, 2)))
     return tuple(np.concatenate(x) for x in zip(*out))
