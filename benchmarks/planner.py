@@ -1,10 +1,12 @@
-"""Planner speed and accuracy figures: ``python benchmarks/planner.py [--queries N] [--spacing H]``.
+"""Planner speed and accuracy figures: ``python benchmarks/planner.py [--queries N] [--spacing H] [--scaling-only]``.
 
 Prints, beside the figures of the planner before the any-query rewrite (commit 5043b48, measured on this
 machine), the graph build, shortest and start-heading queries, the smooth tour, the fastest paths of the
 paper's tasks and the tour with their times, fastest paths on seeded random queries (with and without a
 start heading), the README table from a cold start, and distance-to-go throughput with the grid field's
-measured error. Nothing here reads the optimum cache.
+measured error. Then the planner build and one shortest query by obstacle count: the default scene's 12,
+and seeded random scenes of 50, 200 and 1,000 (beside the build before broad-phase culling, commit 04a5e5c).
+Nothing here reads the optimum cache.
 """
 
 from __future__ import annotations
@@ -21,13 +23,16 @@ import numpy as np
 
 from sweeper_env.planner import Planner, PlanningError
 from sweeper_env.planner.graph import TangentGraph
-from sweeper_env.scene import default_scene
+from sweeper_env.scene import default_scene, random_scene
 
 #: Figures of the planner before the rewrite (commit 5043b48, this machine), printed for comparison.
 BEFORE = {
     "fastest O-A": "0.685 s", "fastest O-B": "~25 s", "fastest O-C": "~25 s", "fastest tour": "48.9 s",
     "random median": "14 s", "random max": "87 s", "random errors": "3 of 20", "table": "226 s",
 }
+#: Planner build and shortest query by obstacle count before broad-phase culling (commit 04a5e5c, this machine);
+#: at 1,000 obstacles it was still building after 300 s.
+BEFORE_SCALING = {12: ("6.5 ms", "2.0 ms"), 50: ("0.22 s", "7.7 ms"), 200: ("20.6 s", "71 ms"), 1000: ("> 300 s", "")}
 
 
 def timed(fn, repeat: int = 1):
@@ -55,11 +60,27 @@ def row(name: str, value: str, before: str = "") -> None:
     print(f"{name:<34} {value:>26}   {before}")
 
 
+def scaling() -> None:
+    """Planner build and one seeded shortest query by obstacle count: the default scene, then random scenes."""
+    print(f"\n{'':<34} {'now':>26}   before (04a5e5c)")
+    for n, before in BEFORE_SCALING.items():
+        scene = default_scene() if n == 12 else random_scene(n)
+        build, planner = timed(lambda: Planner(scene), 5 if n <= 50 else 1)
+        row(f"planner build, {n} obstacles", f"{build * 1e3:.1f} ms" if build < 1 else f"{build:.2f} s", before[0])
+        (start, goal, _), = random_queries(scene, 1)
+        t, p = timed(lambda: planner.shortest(start, goal), 5)
+        row("  one shortest query", f"{t * 1e3:.1f} ms ({p.length:.2f})", before[1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--queries", type=int, default=200, help="seeded random fastest-path queries")
     ap.add_argument("--spacing", type=float, default=4.0, help="distance-field grid spacing")
+    ap.add_argument("--scaling-only", action="store_true", help="only the build and query by obstacle count")
     args = ap.parse_args()
+    if args.scaling_only:
+        scaling()
+        return
     scene = default_scene()
     o, a, b, c = (scene.point(k) for k in "OABC")
     print(f"{'':<34} {'now':>26}   before (5043b48)")
@@ -116,6 +137,7 @@ def main() -> None:
     row("field, one point", f"{t / 2000 * 1e6:.2f} us")
     err = np.abs(field(pts) - ref)[np.isfinite(ref)]
     row("field error (legal points)", f"max {err.max():.3f} p99 {np.percentile(err, 99):.3f}")
+    scaling()
 
 
 if __name__ == "__main__":
