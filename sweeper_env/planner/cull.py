@@ -16,19 +16,19 @@ from sweeper_env import geometry
 from sweeper_env.scene import Scene
 from sweeper_env.spatial import ranges, rectangles
 
-#: Direction combinations (from circle, to circle) in the order the all-pairs build lists them.
-COMBOS = ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0))
 #: Slack of the cone prefilter (sine of an angle); the exact cone test allows 1e-9 rad, this is far looser.
 CONE_SLACK = 1e-7
 #: A blocked cell is this much nearer an obstacle than the clearance everywhere: far above rounding error.
 MARGIN = 1e-6
 #: Cells between a segment's samples at the finest: a margin thinner than that may slip between, costing speed.
 STEP = 2.0
-#: Scenes with fewer obstacles build faster without an occlusion raster than with one.
-RASTER_MIN_OBSTACLES = 24
+#: Scenes with fewer obstacles build faster without an occlusion raster (at 12 random ones 6 ms against 8,
+#: at 24 27 ms against 17).
+RASTER_MIN_OBSTACLES = 16
 #: The raster's cells at most (a 4 MB boolean array).
 RASTER_MAX_CELLS = 4_000_000
-#: Pairs of circles handled at once: arrays this long stay in cache (four times larger runs twice as slow).
+#: Pairs (of circles, or of cell and obstacle) handled at once: arrays this long stay in cache, and four
+#: times longer ones run twice as slow.
 CHUNK = 1 << 16
 
 
@@ -125,13 +125,15 @@ class OcclusionRaster:
         grow = max(self.threshold, 0.0)
         c0 = np.maximum(np.ceil((lo - grow - self.origin) / self.cell - 0.5), 0).astype(int)
         c1 = np.minimum(np.floor((hi + grow - self.origin) / self.cell - 0.5), self.shape - 1).astype(int)
-        obstacle, cx, cy = rectangles(c0, c1)
-        centre = self.origin + (np.c_[cx, cy] + 0.5) * self.cell
-        near = np.zeros(len(obstacle), bool)
-        disc = is_disc[obstacle]
-        near[disc] = self._disc_distance(obstacle[disc], centre[disc]) < self.threshold
-        near[~disc] = self._polygon_distance(obstacle[~disc], centre[~disc]) < self.threshold
-        self.blocked_cells[cx[near], cy[near]] = True
+        obstacles, xs, ys = rectangles(c0, c1)
+        for start in range(0, len(obstacles), CHUNK):
+            obstacle, cx, cy = (v[start:start + CHUNK] for v in (obstacles, xs, ys))
+            centre = self.origin + (np.c_[cx, cy] + 0.5) * self.cell
+            near = np.zeros(len(obstacle), bool)
+            disc = is_disc[obstacle]
+            near[disc] = self._disc_distance(obstacle[disc], centre[disc]) < self.threshold
+            near[~disc] = self._polygon_distance(obstacle[~disc], centre[~disc]) < self.threshold
+            self.blocked_cells[cx[near], cy[near]] = True
 
     def _disc_distance(self, obstacle, p):
         centers, radii, _ = self.scene.disc_arrays
@@ -203,4 +205,4 @@ def raster_for(scene: Scene) -> OcclusionRaster | None:
     return OcclusionRaster(scene, max(scene.clearance / np.sqrt(2), np.sqrt((x1 - x0) * (y1 - y0) / RASTER_MAX_CELLS)))
 
 
-__all__ = ["COMBOS", "OcclusionRaster", "cone_candidates", "raster_for"]
+__all__ = ["OcclusionRaster", "cone_candidates", "raster_for"]
