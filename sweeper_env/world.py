@@ -46,7 +46,7 @@ class World:
             wall.filter = pymunk.ShapeFilter(categories=WALL)
             self.space.add(wall)
         self._read_edges()
-        self.geometry = WorldGeometry(self.space, len(scene.obstacles))
+        self.geometry = WorldGeometry(self.space, len(scene.obstacles), scene.bounds)
 
     def _read_edges(self) -> None:
         """Ray-cast data read back from the Pymunk shapes: segments (walls, polygon edges) and discs."""
@@ -227,8 +227,9 @@ class WorldGeometry:
     """The obstacles as read back from the Pymunk space, in the arrays the exact kernels of
     :mod:`sweeper_env.geometry` take (a stand-in for a Scene there): Pymunk stays the authority."""
 
-    def __init__(self, space: pymunk.Space, n_obstacles: int):
+    def __init__(self, space: pymunk.Space, n_obstacles: int, bounds: tuple[float, float, float, float]):
         self.obstacles = range(n_obstacles)  # the kernels need only how many there are
+        self.bounds = bounds
         edges: dict[int, list] = {}
         discs = []
         for shape in space.shapes:

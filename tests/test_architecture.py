@@ -14,14 +14,15 @@ ROOT = Path(__file__).resolve().parent.parent
 
 #: Each layer and the layers it may import (docs/architecture.md draws the same picture).
 LAYERS = {
-    "geometry": set(),
+    "spatial": set(),
+    "geometry": {"spatial"},
     "scene": {"geometry"},
     "tasks": {"scene"},
     "pieces": {"geometry"},
     "robot": {"scene", "pieces"},
-    "planner": {"geometry", "scene", "tasks", "pieces", "robot"},
-    "world": {"geometry", "scene", "pieces", "robot"},
-    "env": {"geometry", "scene", "tasks", "pieces", "robot", "planner", "world"},
+    "planner": {"spatial", "geometry", "scene", "tasks", "pieces", "robot"},
+    "world": {"spatial", "geometry", "scene", "pieces", "robot"},
+    "env": {"spatial", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world"},
     "package": {"tasks"},
     "agents": {"geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "env", "package"},
     "train": {"tasks", "agents", "package"},
