@@ -71,6 +71,19 @@ def train_settings(env_id: str, file: Path = AGENTS_DIR / "train.yml") -> dict:
     return dict(data.get(env_id, {}))
 
 
+def curve_episodes(task, env_kwargs: dict) -> dict:
+    """The fixed episodes of the learning curve: a suite of drawn queries for the random task (not the
+    test suite), else the default start and four seeded random start headings."""
+    if task.random:
+        from agents.suites import SUITES, load
+
+        return {"queries": load(SUITES / "random-train-30.json")}
+    from sweeper_env.env import SweeperEnv
+
+    drawer = SweeperEnv(**{**env_kwargs, "start_heading": "random"})
+    return {"queries": [{}] + [{"heading": drawer.draw_episode(seed=10_000 + k)[1]} for k in range(4)]}
+
+
 def latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
     found = []
     for f in folder.glob("rl_model_*_steps.zip"):
@@ -111,7 +124,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     import gymnasium as gym
     import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -121,6 +134,7 @@ def main(argv=None) -> int:
     import sweeper_env  # noqa: F401  (registers the environments)
     from agents import evaluate as ev
     from agents.base import sb3_class
+    from agents.callbacks import QueryEvalCallback
     from agents.plots import learning_curve
 
     torch.set_num_threads(1)  # small MLPs train faster on one thread here
@@ -159,8 +173,17 @@ def main(argv=None) -> int:
     }, indent=1))
 
     algo = sb3_class(args.algo)
-    venv = make_vec_env(env_id, n_envs=n_envs, seed=args.seed, env_kwargs=args.env_kwargs, vec_env_cls=DummyVecEnv)
-    eval_env = make_vec_env(env_id, n_envs=1, seed=args.seed + 10_000, env_kwargs=args.env_kwargs, vec_env_cls=DummyVecEnv)
+    if n_envs > 1:  # the native vector env: every sub-env's step in one batched numpy pass
+        from gymnasium.vector import AutoresetMode
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from agents.vec_env import GymnasiumVecEnv
+
+        venv = VecMonitor(GymnasiumVecEnv(gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
+                                                       autoreset_mode=AutoresetMode.SAME_STEP, **args.env_kwargs)))
+        venv.seed(args.seed)
+    else:
+        venv = make_vec_env(env_id, n_envs=1, seed=args.seed, env_kwargs=args.env_kwargs, vec_env_cls=DummyVecEnv)
     gamma = algo_kwargs.get("gamma", 0.99)
     if args.resume:
         model_file, norm_file, steps = found
@@ -174,20 +197,14 @@ def main(argv=None) -> int:
             algo_kwargs["action_noise"] = NormalActionNoise(np.zeros(2), noise_std * np.ones(2))
         model = algo(policy, venv, seed=args.seed, device="cpu", tensorboard_log=str(out / "tb"), verbose=0, **algo_kwargs)
         if imitation.get("episodes", 0) > 0 and not args.no_imitation:
-            from agents.imitation import collect, pretrain
+            from agents.imitation import clone
 
-            obs, acts = collect(lambda: gym.make(env_id, **args.env_kwargs), int(imitation["episodes"]),
-                                float(imitation.get("noise", 0.15)), args.seed, float(imitation.get("margin", 1.0)))
-            mse = pretrain(model, obs, acts, int(imitation.get("epochs", 300)), log_std=float(imitation.get("log_std", -1.6)),
-                           seed=args.seed)
-            print(f"behaviour cloning of the tracker: {len(obs)} states, action MSE {mse:.4f}")
-    if isinstance(model.get_env(), VecNormalize):
-        eval_env = VecNormalize(eval_env, norm_obs=False, norm_reward=False, training=False, gamma=gamma)
+            clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
     callbacks = [
         CheckpointCallback(save_freq=max(args.checkpoint_freq // n_envs, 1), save_path=str(ckpt_dir),
                            save_vecnormalize=True),
-        EvalCallback(eval_env, best_model_save_path=str(out), log_path=str(out / "eval"),
-                     eval_freq=max(args.eval_freq // n_envs, 1), n_eval_episodes=3, deterministic=True, verbose=0),
+        QueryEvalCallback(lambda: gym.make(env_id, **args.env_kwargs), args.eval_freq, out, args.algo, args.task,
+                          **curve_episodes(task, env_kwargs)),
     ]
     remaining = total - model.num_timesteps
     start = time.perf_counter()
@@ -217,7 +234,9 @@ def main(argv=None) -> int:
     (out / "evaluation.json").write_text(json.dumps(result, indent=1))
     ev.plot_trajectories(out / "trajectories.png", optimum_info, runs, f"{args.task}: {args.algo} vs tracker vs optimum")
     learning_curve(out, out / "learning_curve.png")
-    print(f"\n{args.task}: {model.num_timesteps} steps in {wall:.0f} s (this session); run directory {out}")
+    trained = model.num_timesteps - (steps if args.resume else 0)
+    print(f"\n{args.task}: {model.num_timesteps} steps in {wall:.0f} s (this session: {trained / max(wall, 1e-9):.0f} steps/s "
+          f"with {n_envs} envs); run directory {out}")
     print(f"planner optimum: time {summary['optimal_time_mean']:.2f} s, length {summary['optimal_length_mean']:.2f}")
     print(ev.format_rows(rows))
     return 0

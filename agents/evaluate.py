@@ -1,9 +1,11 @@
 """Evaluate an agent against the planner's optimum: ``python -m agents.evaluate --agent ppo --task O-A``.
 
-Runs N episodes with a deterministic policy and reports success rate, mean time and length, their ratios to
-the planner's fastest time and shortest length for the same start, the minimum clearance, and the counts
-of collisions, rollovers and time-outs; ``--json`` writes them, ``--plot`` draws the trajectories over the
-analytic path. Agent kinds come from :data:`agents.base.AGENTS`.
+Runs N seeded episodes (or exactly the episodes of ``--queries FILE``) with a deterministic policy and
+reports the success rate, the time and length ratios to the exact fastest time and shortest length for
+each episode's own start, heading and goal (mean, p90), the minimum clearance, and the counts of
+collisions, rollovers, time-outs and leaving the square, with 95 % confidence intervals over episodes.
+``--json`` writes them (per episode too), ``--plot`` draws the trajectories over the analytic path. Agent
+kinds come from :data:`agents.base.AGENTS`.
 """
 
 from __future__ import annotations
@@ -23,14 +25,19 @@ PRETRAINED = FilePath(__file__).parent / "pretrained"
 CAUSES = ("collision", "rollover", "time_limit", "out_of_bounds")
 
 
-def run_env_kwargs(model: FilePath) -> dict:
-    """The env options a model was trained with: its run's config.json, or ``<model>.json`` beside it."""
+def run_config(model: FilePath) -> dict:
+    """What a model was trained with: its run's config.json, or ``<model>.json`` beside it (shipped ones)."""
     for cfg in (FilePath(model).with_suffix(".json"), FilePath(model).parent / "config.json"):
         if cfg.exists():
-            kwargs = dict(json.loads(cfg.read_text()).get("env_kwargs", {}))
-            kwargs.pop("task", None)
-            return kwargs
+            return dict(json.loads(cfg.read_text()))
     return {}
+
+
+def run_env_kwargs(model: FilePath) -> dict:
+    """The env options a model was trained with, less its task (which ``--task`` may override)."""
+    kwargs = dict(run_config(model).get("env_kwargs", {}))
+    kwargs.pop("task", None)
+    return kwargs
 
 
 def make_env(task: str, start_heading=None, **kwargs):
@@ -41,11 +48,14 @@ def make_env(task: str, start_heading=None, **kwargs):
     return gym.make("sweeper_env/Sweeper-v0", task=task, start_heading=start_heading, **kwargs)
 
 
-def run_episodes(agent: Agent, env, episodes: int, seed: int = 0) -> tuple[list[dict], list[np.ndarray]]:
-    """(final infos, trajectories) of ``episodes`` seeded episodes."""
+def run_episodes(agent: Agent, env, episodes: int, seed: int = 0, queries: list[dict] | None = None):
+    """(final infos, trajectories) of ``episodes`` seeded episodes, or of exactly the listed ``queries``."""
     infos, trajectories = [], []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
+    plan = queries if queries is not None else [None] * episodes
+    for k, query in enumerate(plan):
+        options = None if query is None else {key: np.asarray(v, float) if key != "heading" else float(v)
+                                              for key, v in query.items()}
+        obs, _ = env.reset(seed=seed + k, options=options)
         agent.reset(env)
         while True:
             obs, _, term, trunc, info = env.step(agent.act(obs, env))
@@ -56,30 +66,60 @@ def run_episodes(agent: Agent, env, episodes: int, seed: int = 0) -> tuple[list[
     return infos, trajectories
 
 
+def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate (sound at 0 % and 100 %, unlike the normal one)."""
+    if n == 0:
+        return math.nan, math.nan
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def mean_ci(values) -> tuple[float, float, float]:
+    """(mean, low, high): the 95 % Student-t interval of a mean over episodes (NaN without two values)."""
+    from scipy import stats
+
+    v = np.asarray([x for x in values if np.isfinite(x)], float)
+    if len(v) == 0:
+        return math.nan, math.nan, math.nan
+    if len(v) == 1 or np.all(v == v[0]):
+        return float(v.mean()), float(v.mean()), float(v.mean())
+    half = stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v))
+    return float(v.mean()), float(v.mean() - half), float(v.mean() + half)
+
+
 def summarize(infos: list[dict], task: str, agent: str) -> dict:
     ok = [i for i in infos if i["is_success"]]
-
-    def mean(key, rows):
-        return float(np.mean([i[key] for i in rows])) if rows else math.nan
-
+    n = len(infos)
+    time_ratio = mean_ci([i["time_ratio"] for i in ok])
+    length_ratio = mean_ci([i["length_ratio"] for i in ok])
     summary = {
-        "task": task, "agent": agent, "episodes": len(infos), "success_rate": len(ok) / len(infos),
-        "time_mean": mean("path_time", ok), "length_mean": mean("path_length", ok),
-        "time_ratio_mean": mean("time_ratio", ok), "length_ratio_mean": mean("length_ratio", ok),
-        "optimal_time_mean": mean("optimal_time", infos), "optimal_length_mean": mean("optimal_length", infos),
+        "task": task, "agent": agent, "episodes": n, "success_rate": len(ok) / n,
+        "success_rate_ci95": list(wilson(len(ok), n)),
+        "time_mean": mean_ci([i["path_time"] for i in ok])[0], "length_mean": mean_ci([i["path_length"] for i in ok])[0],
+        "time_ratio_mean": time_ratio[0], "time_ratio_ci95": list(time_ratio[1:]),
+        "time_ratio_p90": float(np.percentile([i["time_ratio"] for i in ok], 90)) if ok else math.nan,
+        "length_ratio_mean": length_ratio[0], "length_ratio_ci95": list(length_ratio[1:]),
+        "optimal_time_mean": mean_ci([i["optimal_time"] for i in ok])[0],
+        "optimal_length_mean": mean_ci([i["optimal_length"] for i in ok])[0],
         "min_clearance": float(min(i["min_clearance"] for i in infos)),
     }
     for cause, key in zip(CAUSES, ("collisions", "rollovers", "timeouts", "out_of_bounds")):
-        summary[key] = sum(i["cause"] == cause for i in infos)
+        count = sum(i["cause"] == cause for i in infos)
+        summary[key] = count
+        summary[f"{key}_ci95"] = [v * n for v in wilson(count, n)]
+    summary["per_episode"] = [{"cause": i["cause"], "time_ratio": i["time_ratio"], "length_ratio": i["length_ratio"],
+                               "path_time": i["path_time"], "optimal_time": i["optimal_time"]} for i in infos]
     return summary
 
 
 def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
-             env_kwargs: dict | None = None) -> tuple[dict, list[np.ndarray], object]:
+             env_kwargs: dict | None = None, queries: list[dict] | None = None) -> tuple[dict, list[np.ndarray], object]:
     """Run the episodes; returns (summary dict, trajectories, (scene, optimum pieces) for the plot)."""
     heading = None if start_heading == "default" else start_heading
     env = make_env(task, heading, **(env_kwargs or {}))
-    infos, trajectories = run_episodes(make_agent(agent, model), env, episodes, seed)
+    infos, trajectories = run_episodes(make_agent(agent, model), env, episodes, seed, queries)
     base = env.unwrapped
     best = (base.scene, base.optimum["pieces"])
     env.close()
@@ -125,40 +165,58 @@ def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]],
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.evaluate", description=__doc__.split("\n")[0])
     ap.add_argument("--agent", choices=list(AGENTS), required=True)
-    ap.add_argument("--task", default="O-A", choices=[t for t in TASKS if t != "random"])
+    ap.add_argument("--task", choices=list(TASKS),
+                    help="the task (default: the model's own, else O-A); overrides a model's stored task")
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--model", help="a trained model .zip (from train.py's run directory)")
-    src.add_argument("--pretrained", action="store_true", help="the model shipped in agents/pretrained/")
+    src.add_argument("--pretrained", action="store_true", help="the model shipped in agents/pretrained/ for --task")
     ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--queries", type=FilePath, help="run exactly these episodes: a JSON list of "
+                    '{"start": [x, y], "heading": rad, "goal": [x, y]} (e.g. agents/suites/random-200.json)')
     ap.add_argument("--start-heading", default="default", choices=["default", "random"],
                     help="the fastest path's heading (default) or a seeded random legal heading per episode")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the summary here")
     ap.add_argument("--plot", help="draw the trajectories over the analytic path (PNG)")
     args = ap.parse_args(argv)
-    model = None
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    queries = None
+    if args.queries is not None:
+        from .suites import load
+
+        try:
+            queries = load(args.queries)
+        except ValueError as exc:
+            ap.error(str(exc))
+    model, stored = None, {}
     if AGENTS[args.agent].learned:
         if args.pretrained:
-            model = PRETRAINED / f"{args.task}.zip"
+            model = PRETRAINED / f"{args.task or 'O-A'}.zip"
             if not model.exists():
-                print(f"error: no pretrained model for {args.task} in {PRETRAINED}", file=sys.stderr)
-                return 2
+                ap.error(f"no pretrained model for {args.task or 'O-A'} in {PRETRAINED}")
         elif args.model:
             model = FilePath(args.model)
             if not model.exists():
-                print(f"error: model {model} does not exist", file=sys.stderr)
-                return 2
+                ap.error(f"model {model} does not exist")
         else:
-            print(f"error: --agent {args.agent} needs --model PATH or --pretrained", file=sys.stderr)
-            return 2
+            ap.error(f"--agent {args.agent} needs --model PATH or --pretrained")
+        stored = run_config(model)
+    trained_on = stored.get("env_kwargs", {}).get("task") or stored.get("task")
+    task = args.task or ("random" if queries is not None else None) or trained_on or "O-A"
+    if queries is not None and task != "random":
+        ap.error("--queries gives each episode's start, heading and goal: use it with --task random")
+    if trained_on and trained_on != task:
+        print(f"note: {model} was trained on {trained_on}; evaluating it on {task}", file=sys.stderr)
     env_kwargs = run_env_kwargs(model) if model is not None else {}
-    summary, trajs, best = evaluate(args.agent, args.task, args.episodes, model, args.start_heading, args.seed,
-                                    env_kwargs)
+    episodes = len(queries) if queries is not None else args.episodes
+    summary, trajs, best = evaluate(args.agent, task, episodes, model, args.start_heading, args.seed,
+                                    env_kwargs, queries)
     print(format_rows([summary]))
     if args.json:
         FilePath(args.json).write_text(json.dumps(summary, indent=1))
     if args.plot:
-        plot_trajectories(args.plot, best, {args.agent: trajs}, f"{args.task}: {args.agent}")
+        plot_trajectories(args.plot, best, {args.agent: trajs}, f"{task}: {args.agent}")
     return 0
 
 

@@ -1,8 +1,11 @@
-"""Warm-start a policy by behaviour cloning the tracker (DAgger-style: noisy rollouts, clean expert labels).
+"""Warm-start a policy by behaviour cloning the tracker, then DAgger: the policy drives, the tracker labels.
 
-The tracker drives with Gaussian noise on its actions so the data covers states off the optimal path; every
-visited state is labelled with the tracker's own (noise-free) action. The policy's deterministic action is
-then fitted to those labels by mean-squared error before reinforcement learning starts.
+Round 0: the tracker drives with Gaussian noise on its actions, so the data covers states off the optimal
+path; every visited state is labelled with the tracker's own (noise-free) action. The policy's
+deterministic action is fitted to the labels by mean-squared error. Each DAgger round (Ross et al., 2011)
+then lets the cloned policy drive new episodes, labels the states it reaches with the tracker's action
+there, adds them to the data and fits again: the states a cloned policy drifts into are the ones it must
+learn to recover from.
 """
 
 from __future__ import annotations
@@ -13,8 +16,13 @@ import torch
 from .tracker import Tracker
 
 
-def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, max_steps: int = 5000):
-    """(observations (N, obs), expert actions (N, 2)) from ``episodes`` noisy tracker rollouts."""
+def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, max_steps: int = 5000,
+            driver=None):
+    """(observations (N, obs), expert actions (N, 2)) from ``episodes`` rollouts.
+
+    The tracker drives (``driver`` None) or ``driver(obs)`` does; noise of up to ``noise`` is added to the
+    driven action; every state is labelled with the tracker's action.
+    """
     rng = np.random.default_rng(seed)
     obs_list, act_list = [], []
     env = make_env()
@@ -28,12 +36,33 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
             act_list.append(np.clip(expert, -1, 1))
             # noise only on some episodes' steps: the first episodes show the clean optimum
             sigma = noise * (k / max(episodes - 1, 1))
-            action = np.clip(expert + rng.normal(0.0, sigma, 2), -1, 1)
+            chosen = expert if driver is None else driver(obs)
+            action = np.clip(chosen + rng.normal(0.0, sigma, 2), -1, 1)
             obs, _, term, trunc, _ = env.step(action)
             if term or trunc:
                 break
     env.close()
     return np.asarray(obs_list, np.float32), np.asarray(act_list, np.float32)
+
+
+def clone(model, make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, epochs: int = 300,
+          log_std: float = -1.6, dagger_rounds: int = 0, dagger_episodes: int | None = None, dagger_epochs: int | None = None,
+          log=print) -> float:
+    """Behaviour cloning of the tracker, then ``dagger_rounds`` DAgger rounds; returns the final MSE."""
+    obs, acts = collect(make_env, episodes, noise, seed, margin)
+    mse = pretrain(model, obs, acts, epochs, log_std=log_std, seed=seed)
+    log(f"behaviour cloning of the tracker: {len(obs)} states, action MSE {mse:.4f}")
+
+    def driver(o):
+        return model.predict(o, deterministic=True)[0]
+
+    for r in range(dagger_rounds):
+        more_obs, more_acts = collect(make_env, dagger_episodes or episodes, noise / 2, seed + 100_000 * (r + 1), margin,
+                                      driver=driver)
+        obs, acts = np.concatenate([obs, more_obs]), np.concatenate([acts, more_acts])
+        mse = pretrain(model, obs, acts, dagger_epochs or epochs, log_std=log_std, seed=seed + r + 1)
+        log(f"DAgger round {r + 1}: {len(more_obs)} states driven by the policy, {len(obs)} in all, action MSE {mse:.4f}")
+    return mse
 
 
 def _actor(model):

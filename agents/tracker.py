@@ -32,10 +32,7 @@ class Tracker(Agent):
 
     def reset(self, env) -> Path:
         base = env.unwrapped
-        episode = base.episode
-        scene = dataclasses.replace(base.scene, clearance=base.scene.clearance + self.margin)
-        plan = optimum.fastest(scene, list(episode.points), episode.heading)
-        self.path = Path.from_dicts(plan["pieces"])
+        self.path = self.plan(base.scene, list(base.episode.points), base.episode.heading)
         self._samples = self.path.sample(0.25)
         seg = np.hypot(*np.diff(self._samples, axis=0).T)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -49,6 +46,19 @@ class Tracker(Agent):
             s0 += piece.length
         self._index = 0
         return self.path
+
+    def plan(self, scene, points, heading: float) -> Path:
+        """The fastest path with ``margin`` extra clearance, or as much of it as the start, the targets and
+        the way between leave room for (halving it down to none, near obstacles)."""
+        margin = self.margin
+        while True:
+            try:
+                wider = dataclasses.replace(scene, clearance=scene.clearance + margin)
+                return Path.from_dicts(optimum.fastest(wider, points, heading)["pieces"])
+            except ValueError:  # SceneError (a point inside the wider margin) or PlanningError
+                if margin <= 0:
+                    raise
+                margin = margin / 2 if margin > 0.01 else 0.0
 
     def act(self, obs, env) -> np.ndarray:
         base = env.unwrapped

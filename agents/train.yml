@@ -10,5 +10,24 @@ sweeper_env/SweeperOA-v0: &default
     log_std: -1.6
 sweeper_env/SweeperOB-v0: *default
 sweeper_env/SweeperOC-v0: *default
-sweeper_env/SweeperTour-v0: *default
-sweeper_env/SweeperRandom-v0: *default
+sweeper_env/SweeperTour-v0:
+  imitation:
+    episodes: 40
+    noise: 0.15
+    epochs: 300
+    margin: 1.0
+    log_std: -1.6
+    dagger_rounds: 2
+    dagger_episodes: 20
+    dagger_epochs: 100
+# The generalist: many drawn queries, and DAgger rounds in which the cloned policy drives.
+sweeper_env/SweeperRandom-v0:
+  imitation:
+    episodes: 300
+    noise: 0.15
+    epochs: 60
+    margin: 1.0
+    log_std: -1.6
+    dagger_rounds: 3
+    dagger_episodes: 200
+    dagger_epochs: 30

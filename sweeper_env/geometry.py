@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sweeper_env import kernels
 from sweeper_env.spatial import BoxGrid, ranges
 
 TWO_PI = 2.0 * np.pi
@@ -198,6 +199,20 @@ def points_to_obstacles(scene, points: np.ndarray) -> np.ndarray:
     return out
 
 
+def point_clearances(scene, points: np.ndarray) -> np.ndarray:
+    """Distance (N,) from each point to the nearest obstacle, 0 inside one (inf without obstacles)."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    if not scene.obstacles:
+        return np.full(len(points), np.inf)
+    if kernels.AVAILABLE:
+        k = _kernel_arrays(scene)
+        out = np.empty(len(points))
+        kernels.signed_clearance(points[:, 0].copy(), points[:, 1].copy(), k[6], k[7], k[8], k[9], k[4], k[5],
+                                 k[12], k[13], k[14], np.inf, out)
+        return np.maximum(out, 0.0)
+    return points_to_obstacles(scene, points).min(axis=1)
+
+
 def segments_to_obstacles(scene, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Exact distance (M, n_obstacles) from each segment a-b to each obstacle; 0 where they meet."""
     a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
@@ -362,11 +377,28 @@ def _segment_pair_distance(a, b, c, e):
     return np.sqrt(d2)
 
 
+def _kernel_arrays(scene):
+    """The scene's arrays in the compiled kernels' layout (cached on the scene, like _scene_arrays)."""
+    cache = scene.__dict__.get("_kernel_arrays")
+    if cache is None:
+        lo, hi, starts, ends, owner, centers, radii, disc_owner, _ = _scene_arrays(scene)
+        n = len(scene.obstacles)
+        count, dcount = np.bincount(owner, minlength=n), np.bincount(disc_owner, minlength=n)
+        cache = (lo[:, 0].copy(), lo[:, 1].copy(), hi[:, 0].copy(), hi[:, 1].copy(), np.cumsum(count) - count, count,
+                 starts[:, 0].copy(), starts[:, 1].copy(), ends[:, 0].copy(), ends[:, 1].copy(),
+                 np.cumsum(dcount) - dcount, dcount, centers[:, 0].copy(), centers[:, 1].copy(), radii.copy())
+        scene.__dict__["_kernel_arrays"] = cache
+    return cache
+
+
 def min_clearance_segments(scene, a, b, cutoff):
     """Distance from each segment a-b (M, 2) to the nearest obstacle, exact below ``cutoff`` (else >= cutoff)."""
     a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
     out = np.full(len(a), np.inf)
     if not len(a) or not scene.obstacles:
+        return out
+    if kernels.AVAILABLE:
+        kernels.clearance(0, np.hstack([a, b]), float(cutoff), *_kernel_arrays(scene), out)
         return out
     _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
@@ -419,6 +451,10 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
     sweep_signed = np.broadcast_to(np.asarray(sweep_signed, float), (n,))
     out = np.full(n, np.inf)
     if not n or not scene.obstacles:
+        return out
+    if kernels.AVAILABLE:
+        q = np.column_stack([center, radius, start, sweep_signed])
+        kernels.clearance(1, q, float(cutoff), *_kernel_arrays(scene), out)
         return out
     _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, center - radius[:, None], center + radius[:, None], cutoff)

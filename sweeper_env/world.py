@@ -13,7 +13,7 @@ from functools import lru_cache
 import numpy as np
 import pymunk
 
-from sweeper_env import geometry
+from sweeper_env import geometry, kernels
 from sweeper_env.pieces import Arc, Line
 from sweeper_env.scene import Scene
 
@@ -74,6 +74,7 @@ class World:
         self._lo_y, self._hi_y = np.minimum(self.seg_a[:, 1], ends_arr[:, 1]), np.maximum(self.seg_a[:, 1], ends_arr[:, 1])
         self.disc_c = np.array(centers, float).reshape(-1, 2)
         self.disc_r = np.array(radii, float)
+        self._dcx, self._dcy = self.disc_c[:, 0].copy(), self.disc_c[:, 1].copy()
 
     # -- queries ----------------------------------------------------------------------------------------
 
@@ -127,7 +128,7 @@ class World:
         return out
 
     def clearances(self, points: np.ndarray) -> np.ndarray:
-        """:meth:`clearance` of N points at once (signed: negative inside an obstacle), in numpy."""
+        """:meth:`clearance` of N points at once (signed: negative inside an obstacle)."""
         return self.geometry.signed_clearance(points)
 
     def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float,
@@ -176,6 +177,11 @@ class World:
         offsets = ray_offsets(n_rays, fov_rad)
         angles = heading_rad[:, None] + offsets[None]
         dx, dy = np.cos(angles), np.sin(angles)
+        if kernels.AVAILABLE:
+            kernels.lidar(np.ascontiguousarray(x, float), np.ascontiguousarray(y, float), dx, dy, float(max_range),
+                          self._sax, self._say, self._ssx, self._ssy, self._lo_x, self._hi_x, self._lo_y, self._hi_y,
+                          self._is_wall, np.ascontiguousarray(outside, bool), self._dcx, self._dcy, self.disc_r, out)
+            return out
         ax = self._sax[None] - x[:, None]
         ay = self._say[None] - y[:, None]
         near = (self._lo_x[None] <= (x + max_range)[:, None]) & (self._hi_x[None] >= (x - max_range)[:, None])
@@ -259,10 +265,18 @@ class WorldGeometry:
         np.minimum.at(lo, o, c - r[:, None])
         np.maximum.at(hi, o, c + r[:, None])
         self.bounding_boxes = (lo, hi)
+        a, b, owner = self.edges
+        count = np.bincount(owner, minlength=n_obstacles)
+        self._flat = (a[:, 0].copy(), a[:, 1].copy(), b[:, 0].copy(), b[:, 1].copy(), np.cumsum(count) - count, count,
+                      c[:, 0].copy(), c[:, 1].copy(), r.copy())  # the compiled kernel's arguments
 
     def signed_clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance (N,) from each point to the nearest obstacle, negative inside one (as Pymunk's)."""
         p = np.asarray(points, float).reshape(-1, 2)
+        if kernels.AVAILABLE:
+            out = np.empty(len(p))
+            kernels.signed_clearance(p[:, 0].copy(), p[:, 1].copy(), *self._flat, FAR, out)
+            return out
         best = np.full(len(p), FAR)
         a, b, owner = self.edges
         if len(owner):

@@ -15,17 +15,18 @@ ROOT = Path(__file__).resolve().parent.parent
 #: Each layer and the layers it may import (docs/architecture.md draws the same picture).
 LAYERS = {
     "spatial": set(),
-    "geometry": {"spatial"},
+    "kernels": set(),
+    "geometry": {"spatial", "kernels"},
     "scene": {"geometry"},
     "tasks": {"scene"},
     "pieces": {"geometry"},
     "robot": {"scene", "pieces"},
     "planner": {"spatial", "geometry", "scene", "tasks", "pieces", "robot"},
-    "world": {"spatial", "geometry", "scene", "pieces", "robot"},
-    "env": {"spatial", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world"},
+    "world": {"spatial", "kernels", "geometry", "scene", "pieces", "robot"},
+    "env": {"spatial", "kernels", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world"},
     "package": {"tasks"},
     "agents": {"geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "env", "package"},
-    "train": {"tasks", "agents", "package"},
+    "train": {"tasks", "env", "agents", "package"},
 }
 #: Third-party packages a layer must not import (the planner is pure geometry; the env needs no torch).
 FORBIDDEN = {

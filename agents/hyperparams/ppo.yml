@@ -23,9 +23,16 @@ sweeper_env/SweeperOB-v0:
 sweeper_env/SweeperOC-v0:
   <<: *default
   n_timesteps: 1000000
+# After cloning, small steps (and a KL target) keep PPO from undoing the clone, as it did on the tour.
 sweeper_env/SweeperTour-v0:
   <<: *default
   n_timesteps: 2000000
+  learning_rate: 3.0e-5
+  target_kl: 0.02
 sweeper_env/SweeperRandom-v0:
   <<: *default
   n_timesteps: 2000000
+  n_envs: 16
+  learning_rate: 3.0e-5
+  target_kl: 0.02
+  policy_kwargs: "dict(net_arch=[256, 256])"

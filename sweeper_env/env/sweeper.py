@@ -27,6 +27,8 @@ from sweeper_env.world import World, ray_offsets
 MIN_RANDOM_SEPARATION = 50.0
 #: Tries before random-task sampling gives up on a scene (it then names the scene's problem).
 MAX_DRAWS = 1000
+#: Random points are drawn (and checked) this many at a time.
+DRAW_BLOCK = 8
 #: A curvature action smaller than this is straight: radii beyond 10 / STRAIGHT = 1e7 would only be float
 #: noise (a policy's 1e-15), and distances to an arc of radius 1e14 cannot be computed to the clearance.
 STRAIGHT = 1e-6
@@ -264,14 +266,17 @@ class SweeperEnv(gym.Env):
 
     def new_episode(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Episode:
         """Seed (if given) and draw the next episode, without placing the robot or observing: what reset
-        does first, and all a batched stepper (:class:`SweeperVectorEnv`) needs of this env."""
+        does first. A batched stepper (:class:`SweeperVectorEnv`) uses its two halves,
+        :meth:`draw_episode` and :meth:`finish_episode`, to build many episodes' potentials at once."""
+        self._episode = self.finish_episode(self.draw_episode(seed, options))
+        return self._episode
+
+    def draw_episode(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple:
+        """Seed (if given) and draw the next episode's points and start heading: (points, heading, source)."""
         super().reset(seed=seed)
         if self.world is None:
             self.world = World(self.scene)  # static obstacles: nothing in the world changes between episodes
-        self._episode = self._make_episode(dict(options or {}))
-        return self._episode
-
-    def _make_episode(self, options: dict) -> Episode:
+        options = dict(options or {})
         unknown = set(options) - {"start", "heading", "goal"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; use 'start', 'heading', 'goal'")
@@ -297,7 +302,13 @@ class SweeperEnv(gym.Env):
                 optimum.shortest(self.scene, points, heading)
             except PlanningError as exc:
                 raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        potential = self._potential_for(points)
+        return points, heading, source
+
+    def finish_episode(self, drawn: tuple, potential: TourPotential | None = None) -> Episode:
+        """The Episode of drawn (points, heading, source), with its shaping potential (built here unless
+        given), time limit and penalty."""
+        points, heading, source = drawn
+        potential = potential or self.shared_potential(points) or self.new_potential(points)
         start_distance = potential.at(points[0][0], points[0][1], 0)
         time_limit = self.time_limit_factor * start_distance / self.v0 + self._u_turn
         # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
@@ -305,27 +316,33 @@ class SweeperEnv(gym.Env):
         penalty = self.penalty if self.penalty is not None else time_limit + 1.0
         return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance)
 
-    def _potential_for(self, points: list[np.ndarray]):
-        """The shaping potential of these points: shared by every episode of a fixed task, built cheaply
-        (a few tenths of a millisecond) for a drawn goal; the grid behind both is shared per scene."""
-        key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
+    def shared_potential(self, points: list[np.ndarray]) -> TourPotential | None:
+        """The fixed task's potential, shared by all its episodes, when ``points`` are the task's own."""
         if self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points)):
+            key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
             return _task_potential(self.scene, key, self.field_spacing)
-        return TourPotential(planner_for(self.scene).departures(self.field_spacing), points, _leg_lengths(self.scene, key))
+        return None
+
+    def new_potential(self, points: list[np.ndarray], legs: list | None = None) -> TourPotential:
+        """A potential of its own for drawn (or moved) points: a few tenths of a millisecond to build (its
+        targets' ``legs`` may come prebuilt, many at once); the grid behind it is the scene's, shared."""
+        key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
+        return TourPotential(planner_for(self.scene).departures(self.field_spacing), points, _leg_lengths(self.scene, key), legs)
 
     def _random_points(self, start, goal) -> list[np.ndarray]:
         """The random task's start and goal: those given, the others drawn uniformly among legal points,
         at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are)."""
         if start is not None and goal is not None:
             return [start, goal]
-        for _ in range(MAX_DRAWS):
-            p = self.np_random.uniform(self.scene.bounds[:2], self.scene.bounds[2:])
-            if self.scene.clearance_at(p[None])[0] < self.scene.clearance:
-                continue
-            if start is None and goal is None:
-                start = p  # the first legal point is the start; the goal is drawn next
-            elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
-                return [start, p] if goal is None else [p, goal]
+        lo, hi = self.scene.bounds[:2], self.scene.bounds[2:]
+        for _ in range(MAX_DRAWS // DRAW_BLOCK):
+            # candidates come a block at a time: one clearance query for the block, taken in order
+            block = self.np_random.uniform(lo, hi, (DRAW_BLOCK, 2))
+            for p in block[self.scene.clearance_at(block) >= self.scene.clearance]:
+                if start is None and goal is None:
+                    start = p  # the first legal point is the start; the goal is drawn next
+                elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
+                    return [start, p] if goal is None else [p, goal]
         raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
                          f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.scene.clearance:g}?")
 

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from sweeper_env.env.episode import Episode, RobotState, episode_summary
 from sweeper_env.env.sweeper import STRAIGHT, SweeperEnv
-from sweeper_env.planner.potential import bilinear_batch
+from sweeper_env.planner.potential import GoalPotential, bilinear_batch, fill
 from sweeper_env.robot import integrate_batch, speed_limit
 from sweeper_env import geometry
 from sweeper_env.world import World
@@ -83,6 +83,7 @@ class SweeperVectorEnv(VectorEnv):
         self._row_of: dict[int, int] = {}  # id(GoalPotential) -> row
         self._row_leg: list = []  # row -> GoalPotential (None when free)
         self._row_refs: list[int] = []
+        self._free_rows: list[int] = []
         self._env_rows = np.zeros((n, n_targets), int)  # each sub-env's row per stage
         self._rest = np.zeros((n, n_targets))  # the remaining legs' length after each stage
         self._autoreset = np.zeros(n, bool)
@@ -106,8 +107,7 @@ class SweeperVectorEnv(VectorEnv):
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, bool))
-        for i in rows:
-            self._start(int(i), seeds[i], options)
+        self._start(rows, [seeds[i] for i in rows], options)
         self._autoreset[rows] = False
         return self.observation.observe_batch(self), _masked({int(i): self._reset_info(int(i)) for i in rows}, self.num_envs)
 
@@ -118,9 +118,38 @@ class SweeperVectorEnv(VectorEnv):
                 "start": np.asarray(ep.start, float), "start_heading": ep.heading, "goal": np.asarray(ep.goal, float),
                 "start_distance": ep.start_distance}
 
-    def _start(self, i: int, seed: int | None = None, options: dict | None = None) -> None:
-        """Draw sub-env ``i``'s next episode (as its SweeperEnv would) and place its robot."""
-        ep = self.envs[i].new_episode(seed=seed, options=options)
+    def _start(self, rows: np.ndarray, seeds: list | None = None, options: dict | None = None) -> None:
+        """Draw the next episodes of sub-envs ``rows`` (as their SweeperEnvs would) and place the robots.
+
+        The drawn goals' potentials are built together, and their start cells filled together: one
+        batched clearance check each instead of one per sub-env.
+        """
+        rows = [int(i) for i in rows]
+        seeds = seeds or [None] * len(rows)
+        drawn = [self.envs[i].draw_episode(seed, options) for i, seed in zip(rows, seeds)]
+        shared = [self.envs[i].shared_potential(d[0]) for i, d in zip(rows, drawn)]
+        own = [k for k, p in enumerate(shared) if p is None]
+        if own:
+            targets = [np.asarray(drawn[k][0][1:], float) for k in own]
+            legs = GoalPotential.many(self._departures, np.concatenate(targets))
+            first = np.cumsum([0] + [len(t) for t in targets])
+            for m, k in enumerate(own):
+                shared[k] = self.envs[rows[k]].new_potential(drawn[k][0], legs[first[m]:first[m + 1]])
+            starts = [drawn[k][0][0] for k in own]
+            fill([shared[k].legs[0] for k in own], [shared[k].legs[0].block(*self._cell(p)) for k, p in zip(own, starts)])
+        episodes = [self.envs[i].finish_episode(d, p) for i, d, p in zip(rows, drawn, shared)]
+        here = self.world.clearances(np.array([ep.start for ep in episodes]).reshape(-1, 2))
+        for i, ep, h in zip(rows, episodes, here):
+            self._place(i, ep, float(h))
+
+    def _cell(self, point) -> tuple[int, int]:
+        nx, ny = self._departures.shape
+        px = min(max((point[0] - self._departures.origin[0]) / self._departures.spacing, 0.0), nx - 1 - 1e-9)
+        py = min(max((point[1] - self._departures.origin[1]) / self._departures.spacing, 0.0), ny - 1 - 1e-9)
+        return int(px), int(py)
+
+    def _place(self, i: int, ep: Episode, here: float) -> None:
+        """Put sub-env ``i``'s robot at the start of episode ``ep``."""
         self.episodes[i] = ep
         self.x[i], self.y[i], self.heading[i] = float(ep.start[0]), float(ep.start[1]), ep.heading
         self.speed[i] = self.curvature[i] = self.time[i] = self.distance[i] = self.cost[i] = 0.0
@@ -134,7 +163,6 @@ class SweeperVectorEnv(VectorEnv):
                 self._release(int(r))
         self._env_rows[i] = [self._hold(leg) for leg in tour.legs]
         self.episodes_started[i] = True
-        here = float(self.world.clearances(ep.start[None])[0])
         self.here[i] = self.min_clearance[i] = here
         self.potential[i] = ep.start_distance
 
@@ -142,15 +170,15 @@ class SweeperVectorEnv(VectorEnv):
         """The row holding ``leg``'s grid values (copied in the first time; kept while some env uses it)."""
         row = self._row_of.get(id(leg))
         if row is None:
-            free = [r for r, held in enumerate(self._row_leg) if held is None]
-            if free:
-                row = free[0]
+            if self._free_rows:
+                row = self._free_rows.pop()
             else:
                 row = len(self._row_leg)
                 grow = max(len(self._row_leg), 1)
                 self._values = np.vstack([self._values, np.full((grow, self._values.shape[1]), np.nan)])
                 self._row_leg += [None] * grow
                 self._row_refs += [0] * grow
+                self._free_rows += list(range(len(self._row_leg) - 1, row, -1))
             self._values[row] = leg.values
             self._row_of[id(leg)] = row
             self._row_leg[row] = leg
@@ -162,6 +190,7 @@ class SweeperVectorEnv(VectorEnv):
         if self._row_refs[row] == 0:
             del self._row_of[id(self._row_leg[row])]
             self._row_leg[row] = None
+            self._free_rows.append(row)
 
     def _potentials(self) -> np.ndarray:
         """The shaping potential at every robot's position, for its current stage."""
@@ -254,17 +283,13 @@ class SweeperVectorEnv(VectorEnv):
                 infos["final_obs"][i] = final_obs[i] if not isinstance(final_obs, dict) else {k: v[i] for k, v in final_obs.items()}
             infos["final_info"] = _masked(summaries, n)
             infos["_final_info"] = done.copy()
-            for i in np.flatnonzero(done):
-                self._start(int(i))
+            self._start(np.flatnonzero(done))
         else:
-            infos.update(_masked(summaries, n))
-        resets = {}
-        for i in np.flatnonzero(resetting):
-            self._start(int(i))
-            resets[int(i)] = self._reset_info(int(i))
+            _merge(infos, _masked(summaries, n))
+        self._start(np.flatnonzero(resetting))
+        resets = {int(i): self._reset_info(int(i)) for i in np.flatnonzero(resetting)}
         if resets:  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
-            for key, value in _masked(resets, n).items():
-                infos[key] = value
+            _merge(infos, _masked(resets, n))
         self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         if obs is None:
             obs = self.observation.observe_batch(self)
@@ -291,6 +316,22 @@ def _masked(rows: dict[int, dict], n: int) -> dict:
             out[key][i] = value
             out[f"_{key}"][i] = True
     return out
+
+
+def _merge(infos: dict, extra: dict) -> None:
+    """Add batched ``extra`` into batched ``infos``: where both have a key, only ``extra``'s masked entries."""
+    for key, value in extra.items():
+        if key.startswith("_") or key not in infos:
+            infos[key] = value
+            continue
+        mask = extra[f"_{key}"]
+        if infos[key].dtype != value.dtype:
+            infos[key] = infos[key].astype(object)
+        infos[key][mask] = value[mask]
+        infos[f"_{key}"] = infos[f"_{key}"] | mask
+    for key in extra:
+        if key.startswith("_") and key[1:] not in infos:
+            infos[key] = extra[key]
 
 
 def _array_for(value, n: int) -> np.ndarray:

@@ -173,9 +173,11 @@ class GoalPotential:
     """The shortest distance-to-go to ``goal`` (heading free), exact on a grid and bilinear between.
 
     ``at(x, y)`` costs a few microseconds once its cell's corners are known; they are computed on first use.
+    :meth:`many` builds the potentials of many goals, and :func:`fill` their missing grid values, in one
+    batched clearance check each.
     """
 
-    def __init__(self, departures: Departures, goal: np.ndarray):
+    def __init__(self, departures: Departures, goal: np.ndarray, _legs: tuple | None = None):
         self.dep = departures
         self.graph = departures.graph
         self.scene = self.graph.scene
@@ -183,66 +185,17 @@ class GoalPotential:
         self.spacing = departures.spacing
         self.shape = departures.shape
         self.values = np.full(self.shape[0] * self.shape[1], np.nan)
-        self.node_to_goal = self._node_distances()
+        self.node_to_goal, self.leg_key, self.leg_line = _legs if _legs is not None else _last_legs(departures, self.goal[None])[0]
 
-    def _node_distances(self) -> np.ndarray:
-        """Every static node's shortest distance to the goal: min over the last legs off a circle onto it.
-
-        Keeps, per candidate (circle, direction), the last leg's tangent point (as a travel angle) and
-        length, for paths that touch one circle between two of its nodes (:meth:`grid_values`).
-        """
-        g, nodes = self.graph, self.dep.nodes
-        c = np.repeat(np.arange(len(g.radii)), 2)
-        d = np.tile(DIRECTIONS, len(g.radii))
-        t_from, _, _, ok = geometry.bitangents(g.centers[c], g.radii[c], d, self.goal[None], 0.0, 1.0)
-        rel = t_from - g.centers[c]
-        angle = np.arctan2(rel[:, 1], rel[:, 0])
-        node, sweep, trusted, has = nodes.landing(c, d, angle, forward=False)
-        ok[ok] &= geometry.min_clearance_segments(self.scene, t_from[ok], np.broadcast_to(self.goal, (int(ok.sum()), 2)),
-                                                  self.scene.clearance) >= self.scene.clearance - TOL
-        ok &= self.scene.inside_bounds(t_from)
-        self.leg_key = np.mod(angle * d, TWO_PI)
-        self.leg_line = np.where(ok, np.hypot(*(self.goal - t_from).T), np.inf)
-        ok &= has
-        check = np.flatnonzero(ok & ~trusted)
-        if len(check):
-            ok[check] = _arcs_legal(g, c[check], angle[check] - d[check] * sweep[check], d[check] * sweep[check])
-        legs = np.flatnonzero(ok)
-        if not legs.size or g.n_static_nodes == 0:
-            return np.full(g.n_static_nodes, np.inf)
-        last = sweep[legs] * g.radii[c[legs]] + self.leg_line[legs]
-        return np.min(nodes.distance[:, node[legs]] + last[None], axis=1)
+    @classmethod
+    def many(cls, departures: Departures, goals: np.ndarray) -> list["GoalPotential"]:
+        """The potentials of ``goals`` (K, 2), their last legs checked in one batch."""
+        return [cls(departures, g, legs) for g, legs in zip(goals, _last_legs(departures, np.asarray(goals, float)))]
 
     def grid_values(self, index: np.ndarray) -> np.ndarray:
         """Exact distance-to-go at grid points ``index`` (inf inside a margin), computed once each."""
         index = np.asarray(index)
-        todo = np.unique(index[np.isnan(self.values[index])])
-        if len(todo):
-            dep = self.dep
-            dep.ensure(todo)
-            p = dep.point(todo)
-            via = np.full(len(todo), np.inf)
-            if self.node_to_goal.size:  # onto a circle, to its next node, through the graph, off onto the goal
-                via = np.min(dep.cost(todo) + self.node_to_goal[dep.node[todo]], axis=1)
-            # onto a circle and off it again onto the goal before reaching a node
-            between = np.mod(self.leg_key[None] - dep.key[todo], TWO_PI)
-            one = np.isfinite(dep.line[todo]) & np.isfinite(self.leg_line)[None] & (between <= dep.to_next[todo] + 1e-12)
-            unsure = one & ~dep.arc_ok[todo]  # its arc lies in a chain arc broken further on: check it
-            if unsure.any():
-                r, j = np.nonzero(unsure)
-                d = np.where(j % 2 == 0, 1.0, -1.0)
-                start = (dep.key[todo][r, j]) * d
-                one[r, j] = _arcs_legal(self.graph, j // 2, start, d * between[r, j])
-            length = dep.line[todo] + dep.radius[None] * between + self.leg_line[None]
-            via = np.minimum(via, np.min(np.where(one, length, np.inf), axis=1))
-            direct = np.hypot(*(self.goal - p).T)
-            legal = dep.legal[todo]
-            maybe = legal & (direct < via)  # the segment can only matter where it would be shorter
-            if maybe.any():
-                seen = geometry.min_clearance_segments(self.scene, p[maybe], np.broadcast_to(self.goal, (int(maybe.sum()), 2)),
-                                                       self.scene.clearance) >= self.scene.clearance - TOL
-                via[np.flatnonzero(maybe)[seen]] = direct[maybe][seen]
-            self.values[todo] = np.where(legal, via, np.inf)
+        fill([self], [index])
         return self.values[index]
 
     def at(self, x: float, y: float) -> float:
@@ -276,7 +229,7 @@ class GoalPotential:
         v = self.grid_values(corners.ravel()).reshape(-1, 4)
         bad = ~np.isfinite(v).all(axis=1)
         if bad.any():
-            v[bad] = np.array([_fill_margin(row, self.spacing) for row in v[bad]])
+            v[bad] = _fill_margin(v[bad], self.spacing)
         fx, fy = f[:, 0], f[:, 1]
         return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
 
@@ -294,14 +247,96 @@ class GoalPotential:
         return float(self.grid_values(np.array([i * self.shape[1] + j]))[0])
 
 
+def _last_legs(departures: Departures, goals: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per goal: every static node's shortest distance to it (min over the last legs off a circle onto it),
+    and per candidate (circle, direction) the last leg's tangent point (a travel angle) and length, kept
+    for paths touching one circle between two of its nodes. All goals' legs are checked in one batch."""
+    g, nodes, scene = departures.graph, departures.nodes, departures.scene
+    k_goals = len(goals)
+    c = np.repeat(np.arange(len(g.radii)), 2)
+    d = np.tile(DIRECTIONS, len(g.radii))
+    t_from, _, _, ok = geometry.bitangents(g.centers[c][None], g.radii[c][None], d[None], goals[:, None], 0.0, 1.0)
+    rel = t_from - g.centers[c][None]
+    angle = np.arctan2(rel[..., 1], rel[..., 0])  # (K, C)
+    cc, dd = np.broadcast_to(c, angle.shape), np.broadcast_to(d, angle.shape)
+    node, sweep, trusted, has = nodes.landing(cc, dd, angle, forward=False)
+    row = np.broadcast_to(np.arange(k_goals)[:, None], angle.shape)
+    flat = np.flatnonzero(ok)
+    ok.ravel()[flat] = geometry.min_clearance_segments(scene, t_from.reshape(-1, 2)[flat], goals[row.ravel()[flat]],
+                                                       scene.clearance) >= scene.clearance - TOL
+    ok &= scene.inside_bounds(t_from.reshape(-1, 2)).reshape(ok.shape)
+    key = np.mod(angle * d[None], TWO_PI)
+    line = np.where(ok, np.hypot(*(goals[:, None] - t_from).transpose(2, 0, 1)), np.inf)
+    ok &= has
+    check = np.flatnonzero((ok & ~trusted).ravel())
+    if len(check):
+        dc = dd.ravel()[check]
+        ok.ravel()[check] = _arcs_legal(g, cc.ravel()[check], angle.ravel()[check] - dc * sweep.ravel()[check],
+                                        dc * sweep.ravel()[check])
+    out = []
+    for k in range(k_goals):
+        legs = np.flatnonzero(ok[k])
+        if not legs.size or g.n_static_nodes == 0:
+            to_goal = np.full(g.n_static_nodes, np.inf)
+        else:
+            last = sweep[k, legs] * g.radii[c[legs]] + line[k, legs]
+            to_goal = np.min(nodes.distance[:, node[k, legs]] + last[None], axis=1)
+        out.append((to_goal, key[k], line[k]))
+    return out
+
+
+def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
+    """Compute the missing grid values of ``potentials`` at ``indices`` (one array each), all at once: the
+    departures of new grid points in one call, every (grid point, potential) pair in one array pass, and
+    every direct segment that could matter in one clearance check."""
+    todo = [np.unique(ix[np.isnan(pot.values[ix])]) for pot, ix in zip(potentials, indices)]
+    live = [k for k, t in enumerate(todo) if len(t)]
+    if not live:
+        return
+    dep = potentials[live[0]].dep
+    scene = dep.scene
+    point = np.concatenate([todo[k] for k in live])
+    owner = np.repeat(np.arange(len(live)), [len(todo[k]) for k in live])  # row -> potential (of live)
+    dep.ensure(point)
+    pots = [potentials[k] for k in live]
+    leg_key = np.stack([p.leg_key for p in pots])[owner]
+    leg_line = np.stack([p.leg_line for p in pots])[owner]
+    goal = np.stack([p.goal for p in pots])[owner]
+    via = np.full(len(point), np.inf)
+    if dep.graph.n_static_nodes:  # onto a circle, to its next node, through the graph, off onto the goal
+        to_goal = np.stack([p.node_to_goal for p in pots])
+        via = np.min(dep.cost(point) + to_goal[owner[:, None], dep.node[point]], axis=1)
+    # onto a circle and off it again onto the goal before reaching a node
+    between = np.mod(leg_key - dep.key[point], TWO_PI)
+    one = np.isfinite(dep.line[point]) & np.isfinite(leg_line) & (between <= dep.to_next[point] + 1e-12)
+    unsure = one & ~dep.arc_ok[point]  # its arc lies in a chain arc broken further on: check it
+    if unsure.any():
+        r, j = np.nonzero(unsure)
+        d = np.where(j % 2 == 0, 1.0, -1.0)
+        one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[point][r, j] * d, d * between[r, j])
+    length = dep.line[point] + dep.radius[None] * between + leg_line
+    via = np.minimum(via, np.min(np.where(one, length, np.inf), axis=1))
+    legal = dep.legal[point]
+    p = dep.point(point)
+    direct = np.hypot(*(goal - p).T)
+    maybe = np.flatnonzero(legal & (direct < via))  # the segment can only matter where it is shorter
+    if len(maybe):
+        seen = geometry.min_clearance_segments(scene, p[maybe], goal[maybe], scene.clearance) >= scene.clearance - TOL
+        via[maybe[seen]] = direct[maybe[seen]]
+    value = np.where(legal, via, np.inf)
+    ends = np.cumsum([len(todo[k]) for k in live])
+    for pot, lo, hi in zip(pots, np.r_[0, ends[:-1]], ends):
+        pot.values[point[lo:hi]] = value[lo:hi]
+
+
 def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
-    """Corners inside a margin (inf) take their best legal neighbour in the cell plus their distance."""
-    # corners in order (i, j), (i+1, j), (i, j+1), (i+1, j+1): the diagonal pairs are 0-3 and 1-2
+    """Corners inside a margin (inf) take their best legal neighbour in the cell plus their distance.
+
+    ``corners`` is (4,) or (M, 4), in the order (i, j), (i+1, j), (i, j+1), (i+1, j+1); all-inf rows stay inf.
+    """
     gap = spacing * np.array([[0, 1, 1, 2 ** 0.5], [1, 0, 2 ** 0.5, 1], [1, 2 ** 0.5, 0, 1], [2 ** 0.5, 1, 1, 0]])
     finite = np.isfinite(corners)
-    if not finite.any():
-        return corners
-    best = np.min(np.where(finite[None], corners[None] + gap, np.inf), axis=1)
+    best = np.min(np.where(finite[..., None, :], corners[..., None, :] + gap, np.inf), axis=-1)
     return np.where(finite, corners, best)
 
 
@@ -318,13 +353,21 @@ def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.nd
     k = i * ny + j
     corners = np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
     v = matrix[rows[:, None], corners]
-    for n in np.flatnonzero(np.isnan(v).any(axis=1)):
-        potential = potential_of_row(rows[n])
-        block = potential.block(i[n], j[n])
-        matrix[rows[n], block] = potential.grid_values(block)
-        v[n] = matrix[rows[n], corners[n]]
-    for n in np.flatnonzero(~np.isfinite(v).all(axis=1)):
-        v[n] = _fill_margin(v[n], s)
+    missing = np.flatnonzero(np.isnan(v).any(axis=1))
+    if len(missing):
+        pots, blocks, owners = [], [], []
+        for n in missing:
+            potential = potential_of_row(rows[n])
+            pots.append(potential)
+            blocks.append(potential.block(i[n], j[n]))
+            owners.append(rows[n])
+        fill(pots, blocks)
+        for potential, block, row in zip(pots, blocks, owners):
+            matrix[row, block] = potential.values[block]
+        v[missing] = matrix[rows[missing][:, None], corners[missing]]
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        v[bad] = _fill_margin(v[bad], s)
     return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
 
 
@@ -334,11 +377,12 @@ class TourPotential:
     ``stage`` k means waypoints ``points[1..k]`` are done and ``points[k+1]`` is next.
     """
 
-    def __init__(self, departures: Departures, points, later_legs: list[float]):
-        """``later_legs``: the shortest lengths of the legs after the first (points[1] -> points[2], ...)."""
+    def __init__(self, departures: Departures, points, later_legs: list[float], legs: list[GoalPotential] | None = None):
+        """``later_legs``: the shortest lengths of the legs after the first (points[1] -> points[2], ...);
+        ``legs``: the targets' potentials when already built (:meth:`GoalPotential.many`)."""
         if len(later_legs) != len(points) - 2:
             raise ValueError(f"{len(points)} points have {len(points) - 2} later legs, got {len(later_legs)}")
-        self.legs = [GoalPotential(departures, p) for p in points[1:]]
+        self.legs = legs if legs is not None else [GoalPotential(departures, p) for p in points[1:]]
         # rest[k]: length of the legs after the one leading to points[k + 1]
         self.rest = np.r_[np.cumsum(later_legs[::-1])[::-1], 0.0]
 

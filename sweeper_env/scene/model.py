@@ -81,9 +81,10 @@ class Scene:
         return geometry.points_to_obstacles(self, np.asarray(points, dtype=float).reshape(-1, 2))
 
     def clearance_at(self, points: np.ndarray) -> np.ndarray:
-        """Distance from each point (N, 2) to the nearest obstacle (N,)."""
-        d = self.obstacle_distances(points)
-        return d.min(axis=1) if d.shape[1] else np.full(len(d), np.inf)
+        """Distance from each point (N, 2) to the nearest obstacle (N,); 0 inside one."""
+        from sweeper_env import geometry
+
+        return geometry.point_clearances(self, np.asarray(points, float).reshape(-1, 2))
 
     def inside_bounds(self, points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
         p = np.asarray(points, dtype=float).reshape(-1, 2)

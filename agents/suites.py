@@ -1,0 +1,73 @@
+"""Fixed query suites: seeded (start, heading, goal) episodes every agent is judged on, each with a path.
+
+    python -m agents.suites --episodes 200 --seed 2026 --out agents/suites/random-200.json
+
+A suite is a JSON list of ``{"start": [x, y], "heading": rad, "goal": [x, y]}``, drawn from the random
+task's own distribution (``SweeperEnv(task="random")``: legal points at least 50 apart, a heading whose
+first 10 units are legal), keeping only queries the planner finds a path for, so that every episode has
+an exact optimum to be measured against.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from sweeper_env.env import SweeperEnv
+from sweeper_env.planner import PlanningError, planner_for
+
+SUITES = Path(__file__).parent / "suites"
+
+
+def draw(episodes: int, seed: int, **env_kwargs) -> list[dict]:
+    """``episodes`` seeded random-task queries that have a legal path."""
+    env = SweeperEnv(task="random", **env_kwargs)
+    planner = planner_for(env.scene)
+    out, k = [], 0
+    while len(out) < episodes:
+        points, heading, _ = env.draw_episode(seed=seed + k)
+        k += 1
+        try:
+            planner.shortest(points[0], points[1], heading)
+        except PlanningError:
+            continue  # the 1 drawn heading in 1,000 with no legal path: no yardstick
+        out.append({"start": [float(v) for v in points[0]], "heading": float(heading),
+                    "goal": [float(v) for v in points[1]]})
+    return out
+
+
+def load(path: str | Path) -> list[dict]:
+    """A query file's episodes, each checked to be {"start": [x, y], "heading": rad, "goal": [x, y]}."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"query file {path}: cannot be read as JSON ({exc})") from None
+    if not isinstance(data, list) or not data:
+        raise ValueError(f"query file {path}: expected a non-empty JSON list of queries")
+    for i, q in enumerate(data):
+        if not isinstance(q, dict) or set(q) - {"start", "heading", "goal"} or not {"start", "goal"} <= set(q):
+            raise ValueError(f"query file {path}: entry {i} must be {{'start': [x, y], 'heading': rad, 'goal': [x, y]}}"
+                             f" ('heading' optional), got {q!r}")
+    return data
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.suites", description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--out", type=Path, required=True)
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    rows = [json.dumps({"start": [round(v, 6) for v in q["start"]], "heading": round(q["heading"], 9),
+                        "goal": [round(v, 6) for v in q["goal"]]}) for q in draw(args.episodes, args.seed)]
+    args.out.write_text("[\n " + ",\n ".join(rows) + "\n]\n")  # one query a line
+    print(f"wrote {args.episodes} queries to {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

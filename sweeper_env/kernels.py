@@ -1,0 +1,201 @@
+"""Compiled loops for the hottest exact queries, used when numba is installed (``sweeper-env[fast]``).
+
+The loops do the arithmetic of the numpy versions in :mod:`sweeper_env.geometry` and
+:mod:`sweeper_env.world`, which stay the reference (tests hold the two equal) and the fallback. numpy pays
+a few microseconds per call and builds (items x obstacles x edges) temporaries; a loop pays for the edges
+near each item only. Measured on this 2-core machine: a swept clearance check 128 us -> 2 us, a lidar of
+32 rays 45 us -> 1 us (``benchmarks/env_speed.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:
+    import numba
+except ImportError:  # the numpy versions serve
+    numba = None
+
+AVAILABLE = numba is not None
+
+
+def _lidar(x, y, dx, dy, max_range, sax, say, ssx, ssy, lox, hix, loy, hiy, is_wall, outside, dcx, dcy, dr, out):
+    """Ranges (out, N x R) of rays (dx, dy: N x R unit directions) from (x, y) against edges and discs."""
+    n_rays = dx.shape[1]
+    for i in range(x.shape[0]):
+        xi, yi = x[i], y[i]
+        for r in range(n_rays):
+            out[i, r] = max_range
+        for e in range(sax.shape[0]):
+            if lox[e] > xi + max_range or hix[e] < xi - max_range or loy[e] > yi + max_range or hiy[e] < yi - max_range:
+                continue
+            ax = sax[e] - xi
+            ay = say[e] - yi
+            if outside[i] and not is_wall[e] and not (ssx[e] * ay - ssy[e] * ax > 0):
+                continue  # an edge facing away: a ray from outside meets the polygon's near side first
+            for r in range(n_rays):
+                den = dx[i, r] * ssy[e] - dy[i, r] * ssx[e]
+                if den == 0.0:
+                    continue
+                inv = 1.0 / den
+                t = (ax * ssy[e] - ay * ssx[e]) * inv
+                s = (ax * dy[i, r] - ay * dx[i, r]) * inv
+                if t >= 0 and s >= 0 and s <= 1 and t < out[i, r]:
+                    out[i, r] = t
+        for d in range(dcx.shape[0]):
+            ox = dcx[d] - xi
+            oy = dcy[d] - yi
+            for r in range(n_rays):
+                proj = dx[i, r] * ox + dy[i, r] * oy
+                disc = proj * proj - (ox * ox + oy * oy - dr[d] * dr[d])
+                if disc < 0:
+                    continue
+                root = math.sqrt(disc)
+                near = proj - root if proj - root >= 0 else proj + root
+                if near >= 0 and near < out[i, r]:
+                    out[i, r] = near
+
+
+def _signed_clearance(px, py, sx, sy, ex, ey, first, count, dcx, dcy, dr, far, out):
+    for i in range(px.shape[0]):
+        best = far
+        for o in range(first.shape[0]):
+            if count[o] == 0:
+                continue
+            dist = math.inf
+            inside = True
+            for e in range(first[o], first[o] + count[o]):
+                abx, aby = ex[e] - sx[e], ey[e] - sy[e]
+                apx, apy = px[i] - sx[e], py[i] - sy[e]
+                denom = abx * abx + aby * aby
+                t = (apx * abx + apy * aby) / denom if denom > 0 else 0.0
+                t = min(max(t, 0.0), 1.0)
+                qx, qy = apx - t * abx, apy - t * aby
+                dist = min(dist, math.sqrt(qx * qx + qy * qy))
+                if abx * apy - aby * apx <= 0:
+                    inside = False
+            best = min(best, -dist if inside else dist)
+        for d in range(dcx.shape[0]):
+            best = min(best, math.hypot(px[i] - dcx[d], py[i] - dcy[d]) - dr[d])
+        out[i] = best
+
+
+def _point_segment_dist2(px, py, ax, ay, ux, uy, iu):
+    t = ((px - ax) * ux + (py - ay) * uy) * iu
+    t = min(max(t, 0.0), 1.0)
+    ex = px - ax - t * ux
+    ey = py - ay - t * uy
+    return ex * ex + ey * ey
+
+
+def _segment_pair_distance(ax, ay, bx, by, cx, cy, ex, ey):
+    ux, uy, vx, vy = bx - ax, by - ay, ex - cx, ey - cy
+    lu, lv = ux * ux + uy * uy, vx * vx + vy * vy
+    iu = 1.0 / lu if lu > 0 else 0.0
+    iv = 1.0 / lv if lv > 0 else 0.0
+    o1 = ux * (cy - ay) - uy * (cx - ax)
+    o2 = ux * (ey - ay) - uy * (ex - ax)
+    o3 = vx * (ay - cy) - vy * (ax - cx)
+    o4 = vx * (by - cy) - vy * (bx - cx)
+    if o1 * o2 < 0 and o3 * o4 < 0:
+        return 0.0
+    d2 = min(min(_point_segment_dist2(ax, ay, cx, cy, vx, vy, iv), _point_segment_dist2(bx, by, cx, cy, vx, vy, iv)),
+             min(_point_segment_dist2(cx, cy, ax, ay, ux, uy, iu), _point_segment_dist2(ex, ey, ax, ay, ux, uy, iu)))
+    return math.sqrt(d2)
+
+
+def _on_arc(x, y, cx, cy, a0, direction, span):
+    return ((math.atan2(y - cy, x - cx) - a0) * direction) % (2 * math.pi) <= span
+
+
+def _arc_pair_distance(cx, cy, r, a0, sw, ax, ay, bx, by):
+    direction = 1.0 if sw >= 0 else -1.0
+    span = abs(sw) + 1e-12
+    e0x, e0y = cx + r * math.cos(a0), cy + r * math.sin(a0)
+    e1x, e1y = cx + r * math.cos(a0 + sw), cy + r * math.sin(a0 + sw)
+    ux, uy = bx - ax, by - ay
+    lu = ux * ux + uy * uy
+    iu = 1.0 / lu if lu > 0 else 0.0
+    best = math.sqrt(min(_point_segment_dist2(e0x, e0y, ax, ay, ux, uy, iu), _point_segment_dist2(e1x, e1y, ax, ay, ux, uy, iu)))
+    for k in range(2):
+        px = ax if k == 0 else bx
+        py = ay if k == 0 else by
+        ends = math.sqrt(min((px - e0x) ** 2 + (py - e0y) ** 2, (px - e1x) ** 2 + (py - e1y) ** 2))
+        if _on_arc(px, py, cx, cy, a0, direction, span):
+            ends = min(abs(math.hypot(px - cx, py - cy) - r), ends)
+        best = min(best, ends)
+    t = ((cx - ax) * ux + (cy - ay) * uy) * iu
+    fx, fy = ax + t * ux, ay + t * uy
+    h = math.hypot(fx - cx, fy - cy)
+    if t >= 0 and t <= 1 and h > 0 and _on_arc(fx, fy, cx, cy, a0, direction, span):
+        best = min(best, abs(h - r))
+    if h <= r and lu > 0:
+        half = math.sqrt(max(r * r - h * h, 0.0) * iu)
+        for tt in (t - half, t + half):
+            if tt >= 0 and tt <= 1 and _on_arc(ax + tt * ux, ay + tt * uy, cx, cy, a0, direction, span):
+                best = 0.0
+    return best
+
+
+def _point_arc_distance(px, py, cx, cy, r, a0, sw):
+    direction = 1.0 if sw >= 0 else -1.0
+    e0x, e0y = cx + r * math.cos(a0), cy + r * math.sin(a0)
+    e1x, e1y = cx + r * math.cos(a0 + sw), cy + r * math.sin(a0 + sw)
+    ends = min(math.hypot(px - e0x, py - e0y), math.hypot(px - e1x, py - e1y))
+    if _on_arc(px, py, cx, cy, a0, direction, abs(sw) + 1e-12):
+        return min(abs(math.hypot(px - cx, py - cy) - r), ends)
+    return ends
+
+
+def _inside(px, py, first, count, sx, sy, ex, ey):
+    for e in range(first, first + count):
+        if (ex[e] - sx[e]) * (py - sy[e]) - (ey[e] - sy[e]) * (px - sx[e]) <= 0:
+            return False
+    return count > 0
+
+
+def _clearance(kind, q, cutoff, lox, loy, hix, hiy, first, count, sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr, out):
+    """Per item (kind 0: segments q = (ax, ay, bx, by); 1: arcs q = (cx, cy, r, a0, sweep)), the distance to
+    the nearest obstacle whose box comes within ``cutoff`` of the item's box (inf if none)."""
+    for i in range(q.shape[0]):
+        if kind == 0:
+            ilx, ihx = min(q[i, 0], q[i, 2]), max(q[i, 0], q[i, 2])
+            ily, ihy = min(q[i, 1], q[i, 3]), max(q[i, 1], q[i, 3])
+            px, py = q[i, 0], q[i, 1]
+        else:
+            ilx, ihx, ily, ihy = q[i, 0] - q[i, 2], q[i, 0] + q[i, 2], q[i, 1] - q[i, 2], q[i, 1] + q[i, 2]
+            px, py = q[i, 0] + q[i, 2] * math.cos(q[i, 3]), q[i, 1] + q[i, 2] * math.sin(q[i, 3])
+        best = math.inf
+        for o in range(first.shape[0]):
+            if ilx > hix[o] + cutoff or ihx < lox[o] - cutoff or ily > hiy[o] + cutoff or ihy < loy[o] - cutoff:
+                continue
+            for e in range(first[o], first[o] + count[o]):
+                if kind == 0:
+                    d = _segment_pair_distance(q[i, 0], q[i, 1], q[i, 2], q[i, 3], sx[e], sy[e], ex[e], ey[e])
+                else:
+                    d = _arc_pair_distance(q[i, 0], q[i, 1], q[i, 2], q[i, 3], q[i, 4], sx[e], sy[e], ex[e], ey[e])
+                best = min(best, d)
+            if _inside(px, py, first[o], count[o], sx, sy, ex, ey):
+                best = 0.0  # wholly inside a polygon: no edge is crossed
+            for k in range(dfirst[o], dfirst[o] + dcount[o]):
+                if kind == 0:
+                    ux, uy = q[i, 2] - q[i, 0], q[i, 3] - q[i, 1]
+                    lu = ux * ux + uy * uy
+                    d = math.sqrt(_point_segment_dist2(dcx[k], dcy[k], q[i, 0], q[i, 1], ux, uy, 1.0 / lu if lu > 0 else 0.0))
+                else:
+                    d = _point_arc_distance(dcx[k], dcy[k], q[i, 0], q[i, 1], q[i, 2], q[i, 3], q[i, 4])
+                best = min(best, max(d - dr[k], 0.0))
+        out[i] = best
+
+
+if AVAILABLE:
+    _jit = numba.njit(cache=True)
+    lidar = _jit(_lidar)
+    signed_clearance = _jit(_signed_clearance)
+    _point_segment_dist2, _segment_pair_distance, _on_arc = _jit(_point_segment_dist2), _jit(_segment_pair_distance), _jit(_on_arc)
+    _arc_pair_distance, _point_arc_distance, _inside = _jit(_arc_pair_distance), _jit(_point_arc_distance), _jit(_inside)
+    clearance = _jit(_clearance)
+else:
+    lidar = signed_clearance = clearance = None
