@@ -29,7 +29,8 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
     tracker = Tracker(margin=margin)  # a wider berth than the tracker's own leaves room for cloning errors
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
-        tracker.reset(env)
+        if tracker.reset(env) is None:
+            continue  # no expert path from this start pose: nothing to learn from it
         for _ in range(max_steps):
             expert = tracker.act(obs, env)
             obs_list.append(obs)

@@ -15,6 +15,7 @@ import numpy as np
 
 from .base import Agent
 from sweeper_env.env import optimum
+from sweeper_env.planner import PlanningError
 from sweeper_env.pieces import Arc
 from sweeper_env.planner.path import Path
 from sweeper_env.robot import speed_limit
@@ -30,9 +31,14 @@ class Tracker(Agent):
         self.lookahead = lookahead_periods
         self.path: Path | None = None
 
-    def reset(self, env) -> Path:
+    def reset(self, env) -> Path | None:
+        """Plan the episode; None (and the robot stands still) where no legal path leaves its start pose."""
         base = env.unwrapped
-        self.path = self.plan(base.scene, list(base.episode.points), base.episode.heading)
+        try:
+            self.path = self.plan(base.scene, list(base.episode.points), base.episode.heading)
+        except PlanningError:
+            self.path = None  # the 1 drawn heading in 1,000 the planner finds no path from
+            return None
         self._samples = self.path.sample(0.25)
         seg = np.hypot(*np.diff(self._samples, axis=0).T)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
@@ -62,6 +68,8 @@ class Tracker(Agent):
 
     def act(self, obs, env) -> np.ndarray:
         base = env.unwrapped
+        if self.path is None:
+            return np.array([-1.0, 0.0])
         x, y, h = base.pose
         # progress: nearest sample ahead of the last one (the path never doubles back within a window)
         window = slice(self._index, min(self._index + 400, len(self._samples)))
