@@ -19,4 +19,5 @@ VECTOR_ENTRY_POINT = "sweeper_env.env.vector:SweeperVectorEnv"
 register(id="sweeper_env/Sweeper-v0", entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
 for _task in TASKS.values():
     register(id=_task.env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
-             kwargs={"task": _task.name, "speed_limiter": True})
+             kwargs={"task": _task.name, "speed_limiter": True, "max_episode_steps": _task.max_episode_steps},
+             max_episode_steps=_task.max_episode_steps)

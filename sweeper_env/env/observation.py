@@ -2,7 +2,10 @@
 
 Each :class:`Part` has a name, a size, bounds and a function of the environment. ``"flat"`` concatenates
 the parts in order; ``"dict"`` keeps them by name in the same order (so Gymnasium's FlattenObservation of
-the dict equals the flat vector). Adding a part is adding one entry to :func:`default_parts`.
+the dict equals the flat vector); ``"goal"`` is Gymnasium-Robotics' layout for goal-conditioned learning
+(HER): ``observation`` (every part that does not depend on the goal), ``achieved_goal`` (the position) and
+``desired_goal`` (the next target), the last two in :func:`goal_scale` units. Adding a part is adding one
+entry to :func:`default_parts`.
 """
 
 from __future__ import annotations
@@ -128,7 +131,15 @@ def default_parts(n_rays: int) -> list[Part]:
     ]
 
 
-LAYOUTS = ("flat", "dict")
+LAYOUTS = ("flat", "dict", "goal")
+#: Parts that depend on where the goal is: a goal-conditioned layout leaves them out of "observation".
+GOAL_PARTS = ("goal",)
+
+
+def goal_scale(bounds) -> tuple[np.ndarray, float]:
+    """(centre, half size): a goal space point is (p - centre) / half size, the same scale on both axes."""
+    x0, y0, x1, y1 = bounds
+    return np.array([(x0 + x1) / 2, (y0 + y1) / 2]), max(x1 - x0, y1 - y0) / 2
 
 
 class Observation:
@@ -146,8 +157,15 @@ class Observation:
         self._slices = [slice(e - p.size, e) for p, e in zip(parts, ends)]
         if layout == "flat":
             self.space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
-        else:  # a sequence keeps the order (a plain dict would be sorted by key)
+        elif layout == "dict":  # a sequence keeps the order (a plain dict would be sorted by key)
             self.space = spaces.Dict([(p.name, spaces.Box(p.low, p.high, (p.size,), np.float32)) for p in parts])
+        else:
+            keep = [s for p, s in zip(parts, self._slices) if p.name not in GOAL_PARTS]
+            self._kept = np.concatenate([np.arange(s.start, s.stop) for s in keep]) if keep else np.zeros(0, int)
+            goal = spaces.Box(-1.5, 1.5, (2,), np.float64)  # a point of the scene, with room for leaving it
+            self.space = spaces.Dict([
+                ("observation", spaces.Box(self.low[self._kept].astype(np.float32), self.high[self._kept].astype(np.float32), dtype=np.float32)),
+                ("achieved_goal", goal), ("desired_goal", goal)])
 
     def observe(self, env):
         # one buffer and one clip for the whole vector: per-part array calls cost more than the parts
@@ -158,6 +176,9 @@ class Observation:
         flat = flat.astype(np.float32)
         if self.layout == "dict":
             return {p.name: flat[s] for p, s in zip(self.parts, self._slices)}
+        if self.layout == "goal":
+            achieved, desired = env.goal_pair()
+            return {"observation": flat[self._kept], "achieved_goal": achieved, "desired_goal": desired}
         return flat
 
     def observe_batch(self, venv):
@@ -169,6 +190,9 @@ class Observation:
         flat = flat.astype(np.float32)
         if self.layout == "dict":
             return {p.name: flat[:, s] for p, s in zip(self.parts, self._slices)}
+        if self.layout == "goal":
+            achieved, desired = venv.goal_pair()
+            return {"observation": flat[:, self._kept], "achieved_goal": achieved, "desired_goal": desired}
         return flat
 
     def index(self, name: str) -> slice:

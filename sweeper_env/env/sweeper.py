@@ -14,7 +14,7 @@ from gymnasium import spaces
 from sweeper_env import geometry
 from sweeper_env.env import optimum
 from sweeper_env.env.episode import Command, Episode, Motion, RobotState, episode_summary
-from sweeper_env.env.observation import Observation, default_parts
+from sweeper_env.env.observation import Observation, default_parts, goal_scale
 from sweeper_env.pieces import Line, inside_bounds, motion_piece
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import TourPotential
@@ -50,7 +50,7 @@ class SweeperEnv(gym.Env):
     |---|---|---|
     | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart) |
     | `scene` | CUMCM-2012 | a `Scene` or a scene file |
-    | `obs_mode` | `"flat"` | `"flat"` (one `Box`) or `"dict"` (the same entries by name, in the same order) |
+    | `obs_mode` | `"flat"` | `"flat"` (one `Box`), `"dict"` (the same entries by name, in the same order) or `"goal"` (Gymnasium-Robotics' `observation` / `achieved_goal` / `desired_goal`, with a sparse reward and `compute_reward`, for HER) |
     | `render_mode` | `None` | `"rgb_array"` (600 x 600) or `"human"` (pygame), `render_fps` 20; works with `RecordVideo` |
     | `control_period` | `0.5` | seconds each action is held |
     | `n_rays` | `32` | lidar rays |
@@ -65,6 +65,7 @@ class SweeperEnv(gym.Env):
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
+    | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids pass their TimeLimit's count) |
 
     ## Action Space
 
@@ -140,6 +141,7 @@ class SweeperEnv(gym.Env):
         penalty: float | None = None,
         field_spacing: float = 8.0,
         optimal_time: str = "fastest",
+        max_episode_steps: int | None = None,
     ):
         self.task = get_task(task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -165,6 +167,8 @@ class SweeperEnv(gym.Env):
             _require_number("penalty", penalty, minimum=0.0)
         if optimal_time not in ("fastest", "shortest"):
             raise ValueError(f"optimal_time must be 'fastest' or 'shortest', got {optimal_time!r}")
+        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be None or a positive integer, got {max_episode_steps!r}")
 
         self.scene = load_scene(scene) if isinstance(scene, (str, FilePath)) else (scene or default_scene())
         if not isinstance(self.scene, Scene):
@@ -183,6 +187,9 @@ class SweeperEnv(gym.Env):
         self.penalty = None if penalty is None else float(penalty)
         self.field_spacing = float(field_spacing)
         self.optimal_time_kind = optimal_time
+        # the registered ids pass their TimeLimit's step count here too, so the env truncates at that same
+        # step itself, and the info carries the episode's summary (Gymnasium's TimeLimit adds none)
+        self.max_episode_steps = math.inf if max_episode_steps is None else int(max_episode_steps)
         self.v0 = self.scene.max_speed
         self.k_max = 1.0 / self.scene.min_turn_radius
         # a U-turn at the tightest legal radius and speed: the time limit's allowance for a start heading
@@ -193,6 +200,7 @@ class SweeperEnv(gym.Env):
         self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation = Observation(default_parts(self.n_rays), obs_mode)
+        self._goal_scale = goal_scale(self.scene.bounds)
         self.observation_space = self.observation.space
         self.world: World | None = None
         self._episode: Episode | None = None
@@ -237,6 +245,28 @@ class SweeperEnv(gym.Env):
         """(ray angles relative to the heading, range) of the lidar."""
         return ray_offsets(self.n_rays, self.lidar_fov), self.lidar_range
 
+    def goal_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """(achieved goal, desired goal) of the goal layout: the position and the next target, scaled."""
+        centre, half = self._goal_scale
+        st = self.state
+        target = self.episode.targets[min(st.stage, len(self.episode.targets) - 1)]
+        return (np.array([st.x, st.y]) - centre) / half, (np.asarray(target, float) - centre) / half
+
+    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
+        """The goal layout's reward, for any batch of (achieved, desired) pairs (HER relabels with it):
+        0 where the achieved point is within ``goal_tolerance`` of the desired one, else -control_period
+        (time spent), minus the penalty where ``info`` says the step broke a rule (``cost`` > 0) and
+        violations end episodes. ``info`` is a dict, or a sequence of dicts, one per pair."""
+        achieved, desired = np.asarray(achieved_goal, float), np.asarray(desired_goal, float)
+        distance = np.linalg.norm(achieved - desired, axis=-1) * self._goal_scale[1]
+        reward = np.where(distance <= self.goal_tolerance + 1e-9, 0.0, -self.dt)
+        infos = [info] if isinstance(info, dict) else list(info) if info is not None else []
+        if self.terminate_on_violation and infos and len(infos) == reward.size:
+            cost = np.array([i.get("cost", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(reward.shape)
+            penalty = np.array([i.get("penalty", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(reward.shape)
+            reward = reward - np.where(cost > 0, penalty, 0.0)
+        return reward
+
     def lidar_ranges(self) -> np.ndarray:
         """Ranges (n_rays,) to the first obstacle or wall along each ray from the robot's pose."""
         st = self.state
@@ -253,8 +283,6 @@ class SweeperEnv(gym.Env):
         self._state = RobotState(x, y, self._episode.heading, clearance=here, min_clearance=here)
         # gym.make's TimeLimit truncates at the registered max_episode_steps; truncating here at the same
         # step carries the episode's summary along (TimeLimit itself adds none)
-        limit = getattr(self.spec, "max_episode_steps", None)
-        self._max_steps = limit if limit is not None and limit > 0 else math.inf
         self._potential = self._episode.distance_to_go.at(x, y, 0)
         self._trail = [(x, y)]
         info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": self._state.min_clearance, "cost": 0.0,
@@ -367,6 +395,7 @@ class SweeperEnv(gym.Env):
         st = self.state
         if st.done:
             raise RuntimeError("step() after the episode ended (terminated or truncated): call reset() first")
+        aimed = self.episode.targets[st.stage]  # the goal this step drives at (HER's desired goal)
         motion = self._simulate(self._apply_action(action))
         reached_goal = self._advance(motion)
         terms = self._reward_terms(motion, reached_goal)
@@ -377,7 +406,13 @@ class SweeperEnv(gym.Env):
         info = self._info(motion, terms, cause)
         if self.render_mode == "human":
             self.render()
-        return self.observation.observe(self), float(sum(terms.values())), terminated, truncated, info
+        obs = self.observation.observe(self)
+        if self.observation.layout == "goal":  # the sparse reward HER recomputes: (achieved next, desired now)
+            info["penalty"] = self.episode.penalty
+            centre, half = self._goal_scale
+            desired = (np.asarray(aimed, float) - centre) / half
+            return obs, float(self.compute_reward(obs["achieved_goal"], desired, info)), terminated, truncated, info
+        return obs, float(sum(terms.values())), terminated, truncated, info
 
     def _apply_action(self, action) -> Command:
         """Decode (speed, curvature) from [-1, 1]^2 and apply the rollover limit (or the limiter)."""
@@ -442,7 +477,7 @@ class SweeperEnv(gym.Env):
             return True, False, cause
         if reached_goal:
             return True, False, "goal"
-        if self.state.time >= self.episode.time_limit - 1e-9 or self.state.steps >= self._max_steps:
+        if self.state.time >= self.episode.time_limit - 1e-9 or self.state.steps >= self.max_episode_steps:
             return False, True, "time_limit"
         return False, False, None
 
@@ -451,7 +486,7 @@ class SweeperEnv(gym.Env):
         cmd = motion.command
         info = {"elapsed_time": st.time, "distance": st.distance, "clearance": st.clearance, "speed": cmd.speed,
                 "speed_limit": float(cmd.limit), "speed_limited": cmd.limited, "cost": motion.cost,
-                "reward_terms": terms, "stage": st.stage}
+                "reward_terms": terms, "stage": st.stage, "is_success": False}
         if cause is not None:
             info.update(self._summary(cause))
         return info

@@ -31,16 +31,15 @@ STEP_INFO = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "s
 class SweeperVectorEnv(VectorEnv):
     """``num_envs`` robots, each its own :class:`SweeperEnv` episode, stepped together.
 
-    Takes every keyword of :class:`SweeperEnv` (except ``render_mode``), plus ``max_episode_steps`` (from the
-    registration: truncation at that many steps, with the episode's summary) and ``autoreset_mode``
+    Takes every keyword of :class:`SweeperEnv` (except ``render_mode``; ``max_episode_steps`` comes from the
+    registration as for the single env), plus ``autoreset_mode``
     (Gymnasium's: ``NEXT_STEP``, the default, or ``SAME_STEP``, which returns ``final_obs`` and
     ``final_info`` and is what Stable-Baselines3's adapter uses).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
+    def __init__(self, num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
         if kwargs.get("render_mode") is not None:
             raise ValueError("SweeperVectorEnv does not render; render a SweeperEnv instead")
         kwargs.pop("render_mode", None)
@@ -59,7 +58,7 @@ class SweeperVectorEnv(VectorEnv):
         self.scene, self.v0, self.k_max, self.dt = base.scene, base.v0, base.k_max, base.dt
         self.diagonal, self.lidar_range, self.observation = base.diagonal, base.lidar_range, base.observation
         self.base = base
-        self.max_episode_steps = math.inf if not max_episode_steps or max_episode_steps < 0 else int(max_episode_steps)
+        self.max_episode_steps = base.max_episode_steps
         self.single_observation_space = base.observation_space
         self.single_action_space = base.action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -90,9 +89,17 @@ class SweeperVectorEnv(VectorEnv):
 
     # -- views the observation parts read --------------------------------------------------------------
 
+    def goal_point(self) -> np.ndarray:
+        """The target each robot's step was aimed at (before a stage advance)."""
+        return self._aimed
+
     def next_target(self) -> np.ndarray:
         k = np.minimum(self.stage, self.n_targets - 1)
         return self.targets[np.arange(self.num_envs), k]
+
+    def goal_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        centre, half = self.base._goal_scale
+        return (np.stack([self.x, self.y], axis=1) - centre) / half, (self.next_target() - centre) / half
 
     def lidar_ranges(self) -> np.ndarray:
         return self.world.lidars(self.x, self.y, self.heading, self.base.n_rays, self.lidar_range, self.base.lidar_fov,
@@ -226,7 +233,8 @@ class SweeperVectorEnv(VectorEnv):
         # motion: drive the period, stopping where the next target is reached
         length = speed * self.dt
         start = np.stack([self.x, self.y], axis=1)
-        reach = geometry.first_within_batch(start, self.heading, curvature, length, self.next_target(), self.base.goal_tolerance)
+        self._aimed = self.next_target()
+        reach = geometry.first_within_batch(start, self.heading, curvature, length, self._aimed, self.base.goal_tolerance)
         reached = np.isfinite(reach)
         moved = np.where(reached, reach, length)
         clearance = self.world.motion_clearances(start, self.heading, curvature, moved)
@@ -293,6 +301,10 @@ class SweeperVectorEnv(VectorEnv):
         self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         if obs is None:
             obs = self.observation.observe_batch(self)
+        if self.observation.layout == "goal":  # the sparse reward of SweeperEnv.compute_reward, batched
+            achieved = np.stack([self.x, self.y], axis=1)
+            reached = np.hypot(*(achieved - self.goal_point()).T) <= self.base.goal_tolerance + 1e-9
+            rewards = np.where(m, np.where(reached | goal, 0.0, -self.dt) + penalty, 0.0)
         return obs, rewards, terminated, truncated, infos
 
     def _summary(self, i: int, cause: str) -> dict:
