@@ -7,6 +7,7 @@ in :mod:`sweeper_env.robot`; the planner and the environment read them from a :c
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from importlib import resources
@@ -15,7 +16,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from sweeper_env.scene.obstacles import OBSTACLE_TYPES, Obstacle, SceneError
+from sweeper_env.scene.obstacles import OBSTACLE_TYPES, Obstacle, SceneError, real_array
 
 #: The distance every path must keep from every obstacle in the CUMCM-2012 rules (exactly this is legal).
 DEFAULT_CLEARANCE = 10.0
@@ -25,11 +26,28 @@ DEFAULT_MAX_SPEED = 5.0
 DEFAULT_MIN_TURN_RADIUS = 10.0
 
 
+#: Scene-file format versions this package reads; a file without "version" is version 1.
+SUPPORTED_VERSIONS = (1,)
+#: The keys of a scene file, and of its "robot" object.
+SCENE_KEYS = ("version", "name", "description", "bounds", "clearance", "robot", "points", "obstacles")
+ROBOT_KEYS = ("max_speed", "min_turn_radius")
+
+
+def _positive(value: Any, what: str) -> float:
+    """``value`` as a float if it is a finite real number above 0."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+    if not ok or not math.isfinite(value) or value <= 0:
+        raise SceneError(f"{what} must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
 @dataclass(frozen=True, eq=False)
 class Scene:
     """Obstacles inside the axis-aligned ``bounds`` (xmin, ymin, xmax, ymax).
 
-    ``clearance`` is the distance a path keeps from every obstacle; walls need no margin.
+    ``clearance`` is the distance a path keeps from every obstacle; walls need no margin. Everything is
+    validated on construction (bounds, limits, obstacles inside the bounds with distinct ids, named points
+    legal), so a Scene built in code obeys the rules a scene file does.
     """
 
     obstacles: tuple[Obstacle, ...]
@@ -39,6 +57,36 @@ class Scene:
     min_turn_radius: float = DEFAULT_MIN_TURN_RADIUS
     points: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     name: str = "scene"
+
+    def __post_init__(self):
+        try:
+            b = real_array(self.bounds, "'bounds'")
+        except SceneError:
+            b = np.zeros(0)
+        bounds = tuple(b.tolist()) if b.shape == (4,) else ()
+        if len(bounds) != 4 or not all(map(math.isfinite, bounds)) or not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+            raise SceneError(f"'bounds' must be [xmin, ymin, xmax, ymax], finite with min < max, got {self.bounds!r}")
+        object.__setattr__(self, "bounds", bounds)
+        # Inside an obstacle the distance to it is 0, so with clearance 0 every path through one would pass.
+        object.__setattr__(self, "clearance", _positive(self.clearance, "'clearance'"))
+        object.__setattr__(self, "max_speed", _positive(self.max_speed, "robot 'max_speed'"))
+        object.__setattr__(self, "min_turn_radius", _positive(self.min_turn_radius, "robot 'min_turn_radius'"))
+        if not isinstance(self.name, str):
+            raise SceneError(f"the scene's 'name' must be text, got {self.name!r}")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        seen: dict = {}
+        for k, obstacle in enumerate(self.obstacles):
+            if not isinstance(obstacle, Obstacle):
+                raise SceneError(f"obstacle #{k}: expected an Obstacle, got {type(obstacle).__name__}")
+            _check_inside(obstacle, bounds)
+            if obstacle.id is not None and obstacle.id in seen:
+                raise SceneError(f"obstacles #{seen[obstacle.id]} and #{k} share the id {obstacle.id!r}; "
+                                 f"errors name obstacles by id, so ids must differ")
+            seen.setdefault(obstacle.id, k)
+        if not isinstance(self.points, Mapping):
+            raise SceneError(f"'points' must map names to [x, y], got {type(self.points).__name__}")
+        object.__setattr__(self, "points", {str(key): tuple(self.check_point(value, what=f"point {key}").tolist())
+                                            for key, value in self.points.items()})
 
     @cached_property
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,7 +141,10 @@ class Scene:
 
     def check_point(self, point: Sequence[float], what: str = "point") -> np.ndarray:
         """Return ``point`` as an array, or raise :class:`SceneError` naming why it is not a legal position."""
-        p = np.asarray(point, dtype=float)
+        try:
+            p = real_array(point, what)
+        except SceneError:
+            p = np.zeros(0)  # text, bools or None: reported below like any other malformed point
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise SceneError(f"{what} must be two finite numbers (x, y), got {point!r}")
         if not self.inside_bounds(p)[0]:
@@ -120,9 +171,13 @@ def _parse_obstacle(raw: Mapping[str, Any], index: int) -> Obstacle:
     if not isinstance(raw, Mapping):
         raise SceneError(f"obstacle #{index}: expected an object, got {type(raw).__name__}")
     oid = raw.get("id", index + 1)
+    if isinstance(oid, bool) or not isinstance(oid, (int, str)):
+        raise SceneError(f"obstacle #{index}: 'id' must be a whole number or text, got {oid!r}")
     kind = raw.get("type")
-    name = str(raw.get("name", kind))
+    name = raw.get("name", kind)
     label = f"obstacle {oid} ({name})"
+    if not isinstance(name, str):
+        raise SceneError(f"{label}: 'name' must be text, got {name!r}")
     if kind not in OBSTACLE_TYPES:
         raise SceneError(f"{label}: unknown type {kind!r}; use one of {sorted(OBSTACLE_TYPES)}")
     return OBSTACLE_TYPES[kind].from_dict(raw, name, oid, label)
@@ -135,58 +190,68 @@ def _check_inside(obstacle: Obstacle, bounds: tuple[float, float, float, float])
         raise SceneError(f"{obstacle.label} reaches outside the bounds {bounds}")
 
 
-def scene_from_dict(data: Mapping[str, Any]) -> Scene:
-    """Build and validate a :class:`Scene` from the JSON layout of ``data/cumcm2012.json``."""
-    if not isinstance(data, Mapping):
-        raise SceneError("a scene must be a JSON object")
-    unknown = set(data) - {"name", "description", "bounds", "clearance", "robot", "points", "obstacles"}
+def _refuse_unknown(data: Mapping[str, Any], known: tuple[str, ...], what: str) -> None:
+    unknown = sorted(set(data) - set(known), key=str)
     if unknown:
-        raise SceneError(f"unknown scene keys {sorted(unknown)}")
-    try:
-        bounds = tuple(float(b) for b in data.get("bounds", (0, 0, 800, 800)))
-    except (TypeError, ValueError):
-        raise SceneError("'bounds' must be [xmin, ymin, xmax, ymax]") from None
-    if len(bounds) != 4 or not bounds[0] < bounds[2] or not bounds[1] < bounds[3]:
-        raise SceneError(f"'bounds' must be [xmin, ymin, xmax, ymax] with min < max, got {bounds}")
-    clearance = float(data.get("clearance", DEFAULT_CLEARANCE))
-    if not clearance >= 0:
-        raise SceneError(f"'clearance' must be non-negative, got {clearance}")
+        raise SceneError(f"unknown {what} keys {unknown}; {what} keys are {list(known)}")
+
+
+def scene_from_dict(data: Mapping[str, Any]) -> Scene:
+    """Build and validate a :class:`Scene` from the JSON layout of ``data/cumcm2012.json``.
+
+    The layout is a schema: keys it does not define are refused (a misspelt key would otherwise leave
+    its default in place), and ``version`` (default 1) must be one of :data:`SUPPORTED_VERSIONS`.
+    """
+    if not isinstance(data, Mapping):
+        raise SceneError(f"a scene must be a JSON object, got {type(data).__name__}")
+    _refuse_unknown(data, SCENE_KEYS, "scene")
+    version = data.get("version", 1)
+    if isinstance(version, bool) or version not in SUPPORTED_VERSIONS:
+        raise SceneError(f"scene 'version' {version!r} is not supported; this sweeper-env reads versions "
+                         f"{list(SUPPORTED_VERSIONS)}")
+    if not isinstance(data.get("description", ""), str):
+        raise SceneError("the scene's 'description' must be text")
     robot = data.get("robot", {})
-    max_speed = float(robot.get("max_speed", DEFAULT_MAX_SPEED))
-    min_turn_radius = float(robot.get("min_turn_radius", DEFAULT_MIN_TURN_RADIUS))
-    if not max_speed > 0 or not min_turn_radius > 0:
-        raise SceneError("robot 'max_speed' and 'min_turn_radius' must be positive")
+    if not isinstance(robot, Mapping):
+        raise SceneError(f"'robot' must be an object with {list(ROBOT_KEYS)}, got {robot!r}")
+    _refuse_unknown(robot, ROBOT_KEYS, "robot")
     raw_obstacles = data.get("obstacles", [])
     if not isinstance(raw_obstacles, list):
         raise SceneError("'obstacles' must be a list")
-    obstacles = tuple(_parse_obstacle(raw, i) for i, raw in enumerate(raw_obstacles))
-    for obstacle in obstacles:
-        _check_inside(obstacle, bounds)
-    scene = Scene(
-        obstacles=obstacles,
-        bounds=bounds,  # type: ignore[arg-type]
-        clearance=clearance,
-        max_speed=max_speed,
-        min_turn_radius=min_turn_radius,
-        points={},
-        name=str(data.get("name", "scene")),
+    return Scene(
+        obstacles=tuple(_parse_obstacle(raw, i) for i, raw in enumerate(raw_obstacles)),
+        bounds=data.get("bounds", (0, 0, 800, 800)),
+        clearance=data.get("clearance", DEFAULT_CLEARANCE),
+        max_speed=robot.get("max_speed", DEFAULT_MAX_SPEED),
+        min_turn_radius=robot.get("min_turn_radius", DEFAULT_MIN_TURN_RADIUS),
+        points=data.get("points", {}),
+        name=data.get("name", "scene"),
     )
-    points = {}
-    for key, value in dict(data.get("points", {})).items():
-        points[str(key)] = tuple(scene.check_point(value, what=f"point {key}"))
-    object.__setattr__(scene, "points", points)
-    return scene
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """A JSON object's pairs as a dict, refusing a key given twice (json keeps the last one silently)."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise SceneError(f"key {key!r} appears twice in one object")
+        out[key] = value
+    return out
 
 
 def load_scene(path: str | Path) -> Scene:
     """Load a scene file (JSON); errors name the file and the problem."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"), object_pairs_hook=_unique_keys)
     except FileNotFoundError:
         raise SceneError(f"scene file {path} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"scene file {path} cannot be read as text: {exc}") from None
     except json.JSONDecodeError as exc:
         raise SceneError(f"scene file {path} is not valid JSON: {exc}") from None
+    except SceneError as exc:
+        raise SceneError(f"scene file {path}: {exc}") from None
     try:
         return scene_from_dict(data)
     except SceneError as exc:

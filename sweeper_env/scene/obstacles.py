@@ -37,7 +37,10 @@ class Obstacle(ABC):
     @classmethod
     @abstractmethod
     def from_dict(cls, raw: Mapping[str, Any], name: str, oid: int | str, label: str) -> "Obstacle":
-        """Parse and validate the scene-file entry ``raw``; raise :class:`SceneError` naming ``label``."""
+        """Parse and validate the scene-file entry ``raw``; raise :class:`SceneError` naming ``label``.
+
+        :func:`check_keys` refuses keys the type does not know, so a misspelt one is not ignored.
+        """
 
     @abstractmethod
     def to_dict(self) -> dict:
@@ -124,11 +127,14 @@ class Polygon(Obstacle):
     id: int | str | None = None
     type_name: ClassVar[str] = "polygon"
 
+    def __post_init__(self):
+        # validated here, so a Polygon built in code obeys the same rules as one read from a file
+        object.__setattr__(self, "vertices", _convex_ccw(self.vertices, self.label))
+
     @classmethod
     def from_dict(cls, raw, name, oid, label):
-        if "vertices" not in raw:
-            raise SceneError(f"{label}: a polygon needs 'vertices'")
-        return cls(_convex_ccw(raw["vertices"], label), name=name, id=oid)
+        check_keys(raw, ("vertices",), label)
+        return cls(raw["vertices"], name=name, id=oid)
 
     def to_dict(self) -> dict:
         return {"type": self.type_name, "id": self.id, "name": self.name, "vertices": self.vertices.tolist()}
@@ -182,18 +188,21 @@ class Circle(Obstacle):
     id: int | str | None = None
     type_name: ClassVar[str] = "circle"
 
+    def __post_init__(self):
+        center = real_array(self.center, f"{self.label}: 'center'")
+        if center.shape != (2,) or not np.all(np.isfinite(center)):
+            raise SceneError(f"{self.label}: 'center' must be [x, y] (two finite numbers), got {self.center!r}")
+        radius = self.radius
+        if (isinstance(radius, (bool, np.bool_)) or not isinstance(radius, (int, float, np.integer, np.floating))
+                or not math.isfinite(radius) or radius <= 0):
+            raise SceneError(f"{self.label}: radius must be positive (a finite number), got {radius!r}")
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "radius", float(radius))
+
     @classmethod
     def from_dict(cls, raw, name, oid, label):
-        try:
-            center = np.asarray(raw["center"], dtype=float)
-            radius = float(raw["radius"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise SceneError(f"{label}: a circle needs 'center' [x, y] and a numeric 'radius' ({exc})") from None
-        if center.shape != (2,) or not np.all(np.isfinite(center)):
-            raise SceneError(f"{label}: 'center' must be [x, y]")
-        if not math.isfinite(radius) or radius <= 0:
-            raise SceneError(f"{label}: radius must be positive, got {radius:g}")
-        return cls(center, radius, name=name, id=oid)
+        check_keys(raw, ("center", "radius"), label)
+        return cls(raw["center"], raw["radius"], name=name, id=oid)
 
     def to_dict(self) -> dict:
         return {"type": self.type_name, "id": self.id, "name": self.name, "center": self.center.tolist(),
@@ -220,32 +229,93 @@ class Circle(Obstacle):
         return (self.type_name, tuple(np.round(self.center, 12).tolist()), round(float(self.radius), 12))
 
 
-def _convex_ccw(vertices: Any, label: str) -> np.ndarray:
-    """Validate a simple convex polygon, drop collinear vertices, return it counter-clockwise."""
+def real_array(value: Any, what: str) -> np.ndarray:
+    """``value`` (nested lists of numbers, or a numeric array) as a float array.
+
+    numpy alone would turn ``"10"`` into 10.0 and ``True`` into 1.0; a scene file with those has a mistake
+    in it, so text, bools and ``None`` are refused here, with ``what`` named.
+    """
+    def reals(v) -> bool:
+        if isinstance(v, np.ndarray):
+            return v.dtype.kind in "iuf"
+        if isinstance(v, (list, tuple)):
+            return all(reals(x) for x in v)
+        return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+    if not reals(value):
+        raise SceneError(f"{what} must be numbers, got {value!r}")
     try:
-        v = np.asarray(vertices, dtype=float)
-    except (TypeError, ValueError):
-        raise SceneError(f"{label}: vertices must be a list of [x, y] pairs of numbers") from None
+        return np.asarray(value, dtype=float)
+    except ValueError:  # ragged nesting
+        raise SceneError(f"{what} must be a regular list of numbers, got {value!r}") from None
+
+
+#: Keys every scene-file obstacle entry may have, whatever its type.
+COMMON_KEYS = ("id", "name", "type")
+
+
+def check_keys(raw: Mapping[str, Any], keys: tuple[str, ...], label: str) -> None:
+    """Refuse keys of the obstacle entry ``raw`` other than :data:`COMMON_KEYS` and ``keys`` (a misspelt key
+    would otherwise be ignored and its default used)."""
+    allowed = set(COMMON_KEYS) | set(keys)
+    unknown = sorted(set(raw) - allowed, key=str)
+    if unknown:
+        raise SceneError(f"{label}: unknown keys {unknown}; a {raw.get('type')} takes {sorted(allowed)}")
+    missing = [k for k in keys if k not in raw]
+    if missing:
+        raise SceneError(f"{label}: a {raw.get('type')} needs {missing}")
+
+
+def _convex_ccw(vertices: Any, label: str) -> np.ndarray:
+    """Validate a simple convex polygon and return it counter-clockwise, the same shape in the same place.
+
+    Normalised: a closed ring (the first vertex repeated at the end, as GeoJSON and shapely write it),
+    repeated consecutive vertices (within 1e-9 of the coordinates' scale) and vertices on a straight edge
+    are dropped, since the polygon is the same without them. Refused, naming the vertex as given (from 0):
+    a vertex that repeats a non-neighbouring one, a boundary that doubles back, a non-convex or
+    self-intersecting outline, no area.
+    """
+    v = real_array(vertices, f"{label}: vertices")
     if v.ndim != 2 or v.shape[1] != 2:
         raise SceneError(f"{label}: vertices must be a list of [x, y] pairs")
-    if len(v) < 3:
-        raise SceneError(f"{label}: a polygon needs at least three vertices, got {len(v)}")
     if not np.all(np.isfinite(v)):
         raise SceneError(f"{label}: vertices must be finite numbers")
-    edge = np.roll(v, -1, axis=0) - v
-    turn = _cross(edge, np.roll(edge, -1, axis=0))
-    scale = max(np.abs(v).max(), 1.0) ** 2
-    keep = np.abs(np.roll(turn, 1)) > 1e-12 * scale  # vertex i is collinear if edges i-1, i do not turn
-    v = v[keep]
+    index = np.arange(len(v))  # each kept vertex's position in the input, for messages
+
+    def at(k: int) -> str:
+        return f"vertex {index[k]} ({v[k, 0]:g}, {v[k, 1]:g})"
+
+    tol = 1e-9 * max(float(np.abs(v).max(initial=0.0)), 1.0)
+    fresh = np.r_[True, np.hypot(*np.diff(v, axis=0).T) > tol] if len(v) else np.zeros(0, bool)
+    v, index = v[fresh], index[fresh]
+    if len(v) > 1 and math.hypot(*(v[-1] - v[0])) <= tol:  # a closed ring: its last vertex is its first
+        v, index = v[:-1], index[:-1]
     if len(v) < 3:
+        raise SceneError(f"{label}: a polygon needs at least three vertices (distinct), got {len(v)}")
+    for k in range(len(v)):
+        same = np.flatnonzero(np.hypot(*(v[k + 1:] - v[k]).T) <= tol)
+        if same.size:
+            raise SceneError(f"{label}: {at(k + 1 + int(same[0]))} repeats {at(k)}; a convex polygon visits "
+                             f"each corner once")
+    spread = np.linalg.svd(v - v.mean(axis=0), compute_uv=False)  # along and across the best line
+    if spread[1] <= 1e-10 * spread[0]:
         raise SceneError(f"{label}: the vertices are collinear; a polygon needs area")
-    edge = np.roll(v, -1, axis=0) - v
-    turn = _cross(edge, np.roll(edge, -1, axis=0))
-    if not (np.all(turn > 0) or np.all(turn < 0)):
-        raise SceneError(f"{label}: polygon is not convex; split it into convex parts")
-    if turn[0] < 0:
+    e_in = v - np.roll(v, 1, axis=0)
+    e_out = np.roll(v, -1, axis=0) - v
+    norms = np.hypot(*e_in.T) * np.hypot(*e_out.T)
+    sine, cosine = _cross(e_in, e_out) / norms, np.sum(e_in * e_out, axis=1) / norms
+    straight = np.abs(sine) <= 1e-10
+    back = np.flatnonzero(straight & (cosine < 0))
+    if back.size:
+        raise SceneError(f"{label}: the boundary doubles back at {at(int(back[0]))}; a polygon cannot have spikes")
+    v, index, sine = v[~straight], index[~straight], sine[~straight]
+    ccw = float(np.sum(_cross(v, np.roll(v, -1, axis=0)))) > 0  # the sign of the area
+    wrong = np.flatnonzero(sine < 0 if ccw else sine > 0)
+    if wrong.size:
+        raise SceneError(f"{label}: polygon is not convex at {at(int(wrong[0]))}; split it into convex parts")
+    if not ccw:
         v = v[::-1].copy()
-        edge = np.roll(v, -1, axis=0) - v
+    edge = np.roll(v, -1, axis=0) - v
     # A convex turn sequence can still wind twice (a star); total turning must be one revolution.
     heading = np.arctan2(edge[:, 1], edge[:, 0])
     total = np.sum(np.mod(np.diff(np.append(heading, heading[0])), TWO_PI))
