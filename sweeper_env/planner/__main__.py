@@ -16,9 +16,12 @@ import sys
 
 import numpy as np
 
-from sweeper_env.planner.core import Plan, Planner, PlanningError
+from sweeper_env.planner.core import Plan, Planner
 from sweeper_env.tasks import PAPER_TASKS, task_points
 from sweeper_env.scene import SceneError, default_scene, load_scene
+
+
+KINDS = ("shortest", "fastest", "cornered")
 
 
 def _xy(text: str) -> tuple[float, float]:
@@ -26,7 +29,19 @@ def _xy(text: str) -> tuple[float, float]:
         x, y = (float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected X,Y, got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise argparse.ArgumentTypeError(f"expected two finite numbers X,Y, got {text!r}")
     return x, y
+
+
+def _degrees(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a heading in degrees, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite heading in degrees, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,8 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--scene", help="scene JSON file (default: the CUMCM-2012 scene)")
     p.add_argument("--from", dest="start", type=_xy, help="start point X,Y for a single query")
     p.add_argument("--to", dest="goal", type=_xy, help="goal point X,Y for a single query")
-    p.add_argument("--heading", type=float, help="start heading in degrees (counter-clockwise from +x)")
-    p.add_argument("--tasks", default=",".join(PAPER_TASKS), help="comma-separated task ids (default: the paper's four)")
+    p.add_argument("--heading", type=_degrees, help="start heading in degrees (counter-clockwise from +x)")
+    p.add_argument("--tasks", help="comma-separated task ids (default: the paper's four); not with --from")
     p.add_argument("--kinds", default="shortest,fastest", help="comma-separated: shortest, fastest, cornered")
     p.add_argument("--json", action="store_true", help="print machine-readable results instead of tables")
     p.add_argument("--plot", metavar="FILE.png", help="draw the paths over the scene")
@@ -109,15 +124,21 @@ def main(argv=None) -> int:
         heading = None if args.heading is None else math.radians(args.heading)
         if (args.start is None) != (args.goal is None):
             raise SceneError("--from and --to go together")
+        if args.start is not None and args.tasks is not None:
+            raise SceneError("--from/--to plan one query; leave out --tasks, or leave out --from and --to")
         if args.start is not None:
             queries = [("query", [np.array(args.start), np.array(args.goal)])]
         else:
-            queries = [(t, task_points(scene, t)) for t in args.tasks.split(",") if t]
+            tasks = ",".join(PAPER_TASKS) if args.tasks is None else args.tasks
+            queries = [(t, task_points(scene, t)) for t in tasks.split(",") if t]
         kinds = [k for k in args.kinds.split(",") if k]
         if not kinds or not queries:
             raise SceneError("--kinds and --tasks must each name at least one item")
+        unknown = [k for k in kinds if k not in KINDS]
+        if unknown:  # before any planning, so a typo costs nothing
+            raise SceneError(f"unknown --kinds {unknown}; use {', '.join(KINDS)}")
         plans = plan_all(planner, queries, kinds, heading)
-    except (SceneError, PlanningError) as exc:
+    except ValueError as exc:  # SceneError, PlanningError and the planner's refused arguments
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.json:
@@ -129,6 +150,9 @@ def main(argv=None) -> int:
             plot(plans, scene, args.plot)
         except SceneError as exc:
             print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except OSError as exc:
+            print(f"error: cannot write --plot {args.plot}: {exc.strerror or exc}", file=sys.stderr)
             return 2
     return 0
 

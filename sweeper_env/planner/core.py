@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Sequence
@@ -14,7 +15,7 @@ from sweeper_env.planner.potential import Departures, GoalPotential, TourPotenti
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
-from sweeper_env.scene import Scene, default_scene
+from sweeper_env.scene import Scene, SceneError, default_scene
 
 
 class PlanningError(ValueError):
@@ -47,16 +48,36 @@ class Planner:
     """Exact planner for one scene. Building it costs tens of milliseconds; keep one per scene."""
 
     def __init__(self, scene: Scene | None = None):
+        if scene is not None and not isinstance(scene, Scene):
+            raise TypeError(f"Planner(scene): expected a Scene (see load_scene) or None, got {type(scene).__name__}")
         self.scene = scene or default_scene()
+        if self.scene.clearance < self.scene.min_turn_radius:
+            # a shortest path rounds an obstacle's corner on the circle of the clearance's radius
+            raise SceneError(f"the planner needs clearance >= min_turn_radius: this scene's clearance "
+                             f"{self.scene.clearance:g} would round corners tighter than its min_turn_radius "
+                             f"{self.scene.min_turn_radius:g}")
         self.graph = TangentGraph(self.scene)
         self._departures: dict[float, Departures] = {}
 
     def _point(self, p, what: str) -> np.ndarray:
         return self.scene.check_point(p, what=what)
 
+    def _waypoints(self, points: Sequence, what: str = "a tour") -> list[np.ndarray]:
+        """Legal waypoints, at least two and no two in a row the same (a leg needs somewhere to go)."""
+        if isinstance(points, (str, bytes)) or not isinstance(points, (Sequence, np.ndarray)):
+            raise ValueError(f"{what} takes a sequence of (x, y) waypoints, got {type(points).__name__}")
+        pts = [self._point(p, f"waypoint {i}") for i, p in enumerate(points)]
+        if len(pts) < 2:
+            raise ValueError(f"{what} needs at least two waypoints (a start and a goal), got {len(pts)}")
+        for i, (a, b) in enumerate(zip(pts, pts[1:])):
+            if np.hypot(*(b - a)) < 1e-9:
+                raise ValueError(f"waypoints {i} and {i + 1} coincide at ({a[0]:g}, {a[1]:g}); drop one")
+        return pts
+
     def shortest(self, start, goal, heading_rad: float | None = None) -> Path:
         """Shortest legal path from ``start`` to ``goal``; tangent to ``heading_rad`` at the start if given."""
         s, g = self._point(start, "start"), self._point(goal, "goal")
+        heading_rad = _heading(heading_rad)
         if np.hypot(*(g - s)) < 1e-9:
             raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
         first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
@@ -76,15 +97,16 @@ class Planner:
 
     def tour(self, points: Sequence, heading_rad: float | None = None) -> Path:
         """Shortest smooth path through ``points`` in order (tangent-continuous at every waypoint)."""
-        pts = [self._point(p, f"waypoint {i}") for i, p in enumerate(points)]
-        length, path, _ = smooth_tour(self.graph, pts, heading_rad)
+        pts = self._waypoints(points)
+        length, path, _ = smooth_tour(self.graph, pts, _heading(heading_rad))
         if path is None:
             raise PlanningError("no legal smooth tour through the waypoints")
         return path
 
     def cornered_tour(self, points: Sequence) -> Path:
         """Shortest legs joined with corners at the waypoints: a lower bound for any smooth tour."""
-        return concatenate([self.shortest(a, b) for a, b in zip(points, points[1:])])
+        pts = self._waypoints(points, "a cornered tour")
+        return concatenate([self.shortest(a, b) for a, b in zip(pts, pts[1:])])
 
     def fastest(self, start, goal, heading_rad: float | None = None, arcs_per_turn: int = 3) -> Path:
         """Minimum-time legal path: turning radius traded for speed under the rollover law, over routes.
@@ -93,6 +115,7 @@ class Planner:
         the shortest are tried while they could still be faster.
         """
         s, g = self._point(start, "start"), self._point(goal, "goal")
+        heading_rad, arcs_per_turn = _heading(heading_rad), _arcs(arcs_per_turn)
         if np.hypot(*(g - s)) < 1e-9:
             raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
         path = fastest_path(self.graph, s, g, heading_rad, arcs_per_turn)
@@ -102,8 +125,9 @@ class Planner:
 
     def fastest_tour(self, points: Sequence, heading_rad: float | None = None, arcs_per_turn: int = 3) -> Path:
         """Minimum-time smooth tour through ``points`` in order, along the smooth tour's route."""
+        heading_rad, arcs_per_turn = _heading(heading_rad), _arcs(arcs_per_turn)
         tour = self.tour(points, heading_rad)
-        pts = [np.asarray(p, float) for p in points]
+        pts = self._waypoints(points)
         turns = turns_from_path(tour, self.graph, heading_rad, waypoints=pts[1:-1])
         path = optimise_route(self.scene, pts[0], pts[-1], turns, heading_rad, arcs_per_turn, waypoints=pts[1:-1])
         if path is None or path.duration(self.scene.max_speed) >= tour.duration(self.scene.max_speed):
@@ -116,6 +140,7 @@ class Planner:
 
     def departures(self, spacing: float = 8.0) -> Departures:
         """The scene's grid of tangent departures behind every potential of that spacing (shared, lazy)."""
+        spacing = _positive("spacing", spacing)
         if spacing not in self._departures:
             self._departures[spacing] = Departures(self.graph, spacing)
         return self._departures[spacing]
@@ -127,9 +152,35 @@ class Planner:
 
     def tour_distance(self, points: Sequence, spacing: float = 8.0) -> TourPotential:
         """Distance-to-go for a tour: ``.at(x, y, stage)`` to the next waypoint plus the remaining legs."""
-        pts = [self._point(p, f"waypoint {i}") for i, p in enumerate(points)]
+        pts = self._waypoints(points, "a tour's distance-to-go")
         later = [self.shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
         return TourPotential(self.departures(spacing), pts, later)
+
+
+def _real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def _heading(heading_rad) -> float | None:
+    """None (heading free) or a finite angle, brought into [-pi, pi] (the same heading; far-off multiples of
+    2 pi would otherwise reach the geometry unreduced)."""
+    if heading_rad is None:
+        return None
+    if not _real(heading_rad) or not math.isfinite(heading_rad):
+        raise ValueError(f"heading_rad must be None or a finite angle in radians, got {heading_rad!r}")
+    return math.remainder(float(heading_rad), 2 * math.pi)
+
+
+def _arcs(arcs_per_turn) -> int:
+    if isinstance(arcs_per_turn, (bool, np.bool_)) or not isinstance(arcs_per_turn, (int, np.integer)) or arcs_per_turn < 1:
+        raise ValueError(f"arcs_per_turn must be a whole number >= 1, got {arcs_per_turn!r}")
+    return int(arcs_per_turn)
+
+
+def _positive(name: str, value) -> float:
+    if not _real(value) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
 
 
 @lru_cache(maxsize=4)
