@@ -2,22 +2,50 @@
 
 Fastest paths take from under a second (O-A) to a minute and a half (the tour) to optimise, so each answer
 is computed once per scene, start, heading and goal, and kept in ``~/.cache/sweeper_env`` (override with
-``SWEEPER_ENV_CACHE``; set it to an empty string to keep nothing on disk). The key hashes the scene's data,
-so a changed scene never reads a stale answer.
+``SWEEPER_ENV_CACHE``; set it to an empty string to keep nothing on disk). The key hashes the scene's data
+and the planner's code, so a changed scene or planner never reads a stale answer.
+
+It is only a cache: an entry is used only if it is a regular file (never a FIFO or a link), carries its
+key, query and a checksum that match, and holds a legal path through the query's points whose recomputed
+time and length are the stored ones. Anything else is recomputed and rewritten, with a
+:class:`CacheWarning` naming the file. Entries are written to a temporary file of their own and renamed
+into place, so concurrent writers and readers only ever see whole entries.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
+import stat
+import tempfile
+import warnings
+from contextlib import suppress
 from functools import lru_cache
 from pathlib import Path as FilePath
 
 import numpy as np
 
 from sweeper_env.planner import Planner, planner_for
+from sweeper_env.planner.fastest import is_legal
+from sweeper_env.planner.path import Path
 from sweeper_env.scene import Scene
+
+#: The layout of an entry; one of another format is recomputed.
+FORMAT = 1
+#: A tour's entry is about 20 kB; a file larger than this is not a cache entry and is not read.
+MAX_ENTRY_BYTES = 1 << 20
+ENTRY_KEYS = {"format", "key", "query", "checksum", "payload"}
+PAYLOAD_KEYS = {"time", "length", "start_heading", "pieces"}
+
+
+class CacheWarning(UserWarning):
+    """A cache entry was unusable (it is recomputed) or could not be written (it is kept in this process)."""
+
+
+class _Invalid(Exception):
+    """Why an entry on disk cannot be used."""
 
 
 def _code_key() -> str:
@@ -44,33 +72,126 @@ def _rounded(points, heading):
     return tuple(tuple(round(float(c), 9) for c in p) for p in points), None if heading is None else round(float(heading), 12)
 
 
+def _checksum(key: str, query: dict, payload) -> str:
+    text = json.dumps([key, query, payload], sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _read_regular(file: FilePath) -> bytes:
+    """The bytes of ``file`` if it is a small regular file; a FIFO, device or link is never opened for reading
+    (a FIFO would block forever, a link could point anywhere)."""
+    if stat.S_ISLNK(os.lstat(file).st_mode):
+        raise _Invalid("a symbolic link, not a regular file")
+    flags = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
+    fd = os.open(file, flags)  # O_NOFOLLOW also covers a link swapped in since lstat
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise _Invalid("not a regular file")
+        if info.st_size > MAX_ENTRY_BYTES:
+            raise _Invalid(f"{info.st_size} bytes, larger than any entry")
+        chunks = []
+        while chunk := os.read(fd, MAX_ENTRY_BYTES + 1):
+            chunks.append(chunk)
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+def _check_payload(payload, query: dict, scene: Scene) -> None:
+    """Raise :class:`_Invalid` unless ``payload`` is a legal path through the query with its own time.
+
+    Comparisons are written so that NaN fails them.
+    """
+    if not isinstance(payload, dict) or set(payload) != PAYLOAD_KEYS:
+        raise _Invalid("the payload is not {time, length, start_heading, pieces}")
+    try:
+        path = Path.from_dicts(payload["pieces"])
+        stored = {k: float(payload[k]) for k in ("time", "length", "start_heading")}
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise _Invalid(f"unreadable pieces ({type(exc).__name__}: {exc})") from None
+    points, heading = np.array(query["points"], float), query["heading"]
+    if not path.pieces or not is_legal(scene, path, heading, waypoints=points[1:-1]):
+        raise _Invalid("the stored path breaks the rules or misses a waypoint")
+    if not (np.hypot(*(path.start - points[0])) <= 1e-6 and np.hypot(*(path.end - points[-1])) <= 1e-6):
+        raise _Invalid("the stored path does not join the query's start and goal")
+    for name, actual in (("time", path.duration(scene.max_speed)), ("length", path.length)):
+        if not (math.isfinite(stored[name]) and math.isclose(stored[name], actual, rel_tol=1e-9, abs_tol=1e-9)):
+            raise _Invalid(f"the stored {name} {stored[name]!r} is not its path's {actual!r}")
+    if not abs(math.remainder(stored["start_heading"] - path.start_heading, 2 * math.pi)) <= 1e-9:
+        raise _Invalid(f"the stored start heading {stored['start_heading']!r} is not its path's")
+
+
+def _load(file: FilePath, key: str, query: dict, scene: Scene) -> dict | None:
+    """The payload of the entry at ``file``; None if there is none, or it is unusable (with a warning)."""
+    try:
+        entry = json.loads(_read_regular(file).decode("utf-8"))
+        if not isinstance(entry, dict) or set(entry) != ENTRY_KEYS:
+            raise _Invalid(f"not a cache entry (expected the keys {sorted(ENTRY_KEYS)})")
+        if entry["format"] != FORMAT:
+            raise _Invalid(f"format {entry['format']!r}, this version writes {FORMAT}")
+        if entry["key"] != key or entry["query"] != query:
+            raise _Invalid("the entry is another query's")
+        if entry["checksum"] != _checksum(key, query, entry["payload"]):
+            raise _Invalid("the checksum does not match the payload")
+        _check_payload(entry["payload"], query, scene)
+        return entry["payload"]
+    except FileNotFoundError:
+        return None
+    except (_Invalid, OSError, UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
+        warnings.warn(f"sweeper_env cache: {file} is unusable ({exc}); recomputing it", CacheWarning, stacklevel=4)
+        return None
+
+
+#: Cache folders already warned about as unwritable (one warning each, not one per entry).
+_unwritable: set[str] = set()
+
+
+def _store(file: FilePath, key: str, query: dict, payload: dict) -> None:
+    """Write an entry atomically: a temporary file of this writer's own, then a rename over ``file``."""
+    entry = {"format": FORMAT, "key": key, "query": query, "checksum": _checksum(key, query, payload),
+             "payload": payload}
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=file.parent, prefix=f".{file.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as out:
+                json.dump(entry, out)
+            os.replace(tmp, file)
+        except BaseException:
+            with suppress(OSError):
+                os.unlink(tmp)
+            raise
+    except OSError as exc:
+        if str(file.parent) not in _unwritable:
+            _unwritable.add(str(file.parent))
+            warnings.warn(f"sweeper_env cache: cannot write {file} ({exc}); keeping answers in this process only",
+                          CacheWarning, stacklevel=4)
+
+
+def _key(scene: Scene, points: tuple, heading: float | None) -> str:
+    return f"{_scene_key(scene)}-{hashlib.sha256(repr((points, heading)).encode()).hexdigest()[:16]}"
+
+
 @lru_cache(maxsize=256)
 def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
-    key = f"{_scene_key(scene)}-{hashlib.sha256(repr((points, heading)).encode()).hexdigest()[:16]}"
+    key = _key(scene, points, heading)
+    query = {"points": [list(p) for p in points], "heading": heading}
     folder = _cache_dir()
     file = folder / f"fastest-{key}.json" if folder else None
-    if file is not None and file.exists():
-        try:
-            return json.loads(file.read_text())
-        except (OSError, json.JSONDecodeError):
-            pass  # a damaged cache entry is recomputed
+    if file is not None and (payload := _load(file, key, query, scene)) is not None:
+        return payload
     planner: Planner = planner_for(scene)
     pts = [np.array(p) for p in points]
     if len(pts) > 2:
         path = planner.fastest_tour(pts, heading)
     else:
         path = planner.fastest(pts[0], pts[1], heading)
-    out = {"time": path.duration(scene.max_speed), "length": path.length, "start_heading": path.start_heading,
-           "pieces": path.to_dicts()}
+    payload = {"time": path.duration(scene.max_speed), "length": path.length, "start_heading": path.start_heading,
+               "pieces": path.to_dicts()}
     if file is not None:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            tmp = file.with_suffix(".tmp")
-            tmp.write_text(json.dumps(out))
-            tmp.replace(file)
-        except OSError:
-            pass  # read-only home: keep the in-process cache only
-    return out
+        _store(file, key, query, payload)
+    return payload
 
 
 def fastest(scene: Scene, points, heading: float | None) -> dict:
