@@ -10,18 +10,30 @@ Hyper-parameters are read in RL Baselines3 Zoo's format (one section per registe
 ``agents/train.yml``. A run directory holds the model (model.zip, best_model.zip), the reward
 normalisation (vecnormalize.pkl), checkpoints, TensorBoard logs (tb/), the periodic evaluations (eval/),
 evaluation.json and the plots.
+
+Nothing is lost to a stop. SIGINT (Ctrl-C) or SIGTERM during training stops it at the next step and saves
+the model, the normalisation and a checkpoint at that step (the periodic evaluations are on disk already),
+then exits with 130 or 143; a second signal stops at once. Every file is written whole or not at all.
+``--resume`` continues from the newest checkpoint that loads, falling back past a damaged one, appends to
+the evaluation history, and refuses a command line that disagrees with the run's config.json unless
+``--allow-mismatch``. A run that fails before training starts leaves no run directory behind.
 """
 
 from __future__ import annotations
 
 import argparse
 import ast
+import importlib
+import inspect
 import json
 import os
 import re
+import signal
 import sys
 import time
+import zipfile
 from pathlib import Path
+from typing import Callable
 
 import yaml
 
@@ -31,6 +43,10 @@ from sweeper_env.tasks import TASKS, get_task
 AGENTS_DIR = Path(__file__).parent / "agents"
 #: Keys of a Zoo section that are not arguments of the algorithm's constructor.
 ZOO_KEYS = ("n_timesteps", "n_envs", "policy", "normalize", "noise_type", "noise_std")
+#: The exit status after a signal stopped training: 128 + its number, as a shell reports a killed command.
+SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143}
+#: What a resumed run must share with the run it continues, unless --allow-mismatch.
+RESUME_KEYS = ("task", "algo", "env_id", "seed", "n_envs", "env_kwargs", "hyperparams")
 
 
 def _literal(text: str):
@@ -57,7 +73,7 @@ def load_hyperparams(env_id: str, file: Path) -> dict:
     """The Zoo section of ``env_id`` in ``file``, with ``policy_kwargs`` evaluated as the Zoo does."""
     data = yaml.safe_load(file.read_text()) or {}
     if env_id not in data:
-        raise SystemExit(f"error: {file} has no section {env_id!r}; it has {sorted(data)}")
+        raise ValueError(f"{file} has no section {env_id!r}; it has {sorted(data)}")
     params = dict(data[env_id])
     if isinstance(params.get("policy_kwargs"), str):
         params["policy_kwargs"] = eval(params["policy_kwargs"], {"dict": dict})  # the RL Zoo's convention
@@ -84,36 +100,149 @@ def curve_episodes(task, env_kwargs: dict) -> dict:
     return {"queries": [{}] + [{"heading": drawer.draw_episode(seed=10_000 + k)[1]} for k in range(4)]}
 
 
-def latest_checkpoint(folder: Path) -> tuple[Path, Path | None, int] | None:
+def warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def checkpoints(folder: Path) -> list[tuple[int, Path, Path | None]]:
+    """The checkpoints in ``folder``, newest first: (steps, model file, its normalisation file or None)."""
     found = []
     for f in folder.glob("rl_model_*_steps.zip"):
         m = re.fullmatch(r"rl_model_(\d+)_steps\.zip", f.name)
         if m:
-            found.append((int(m.group(1)), f))
-    if not found:
-        return None
-    steps, model = max(found)
-    norm = folder / f"rl_model_vecnormalize_{steps}_steps.pkl"
-    return model, norm if norm.exists() else None, steps
+            norm = folder / f"rl_model_vecnormalize_{m.group(1)}_steps.pkl"
+            found.append((int(m.group(1)), f, norm if norm.exists() else None))
+    return sorted(found, reverse=True)
+
+
+def atomic(target: Path, write: Callable[[str], object]) -> None:
+    """``write(path)`` to a temporary name beside ``target``, then rename it over ``target``: a kill mid-write
+    leaves the old file whole."""
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    write(str(tmp))
+    os.replace(tmp, target)
+
+
+def zip_ok(file: Path) -> bool:
+    """Whether ``file`` is a whole zip archive (SB3's own writes are not atomic, so a kill can truncate one)."""
+    try:
+        with zipfile.ZipFile(file) as z:
+            return z.testzip() is None
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+class SignalStop:
+    """While active, SIGINT and SIGTERM only record the signal (training checks it at every step); the
+    previous handlers come back at the first signal, so a second one acts at once."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous: dict = {}
+
+    def _handle(self, signum, frame) -> None:
+        self.signum = signum
+        self._restore()
+
+    def _restore(self) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
+
+    def __enter__(self) -> "SignalStop":
+        self._previous = {sig: signal.signal(sig, self._handle) for sig in SIGNAL_EXIT}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._restore()
+
+
+def _plain(value):
+    """``value`` as JSON sees it (tuples are lists), to compare a command line with a stored config."""
+    return json.loads(json.dumps(value, default=repr))
+
+
+def mismatches(stored: dict | None, current: dict) -> list[str]:
+    """How the command line's run settings differ from the run's config.json (n_timesteps may differ)."""
+    if stored is None:
+        return ["the run directory has no readable config.json to compare with"]
+    out = []
+    for key in RESUME_KEYS:
+        old, new = _plain(stored.get(key)), _plain(current[key])
+        if key == "hyperparams":
+            old, new = ({k: v for k, v in (d or {}).items() if k != "n_timesteps"} for d in (old, new))
+        if key in stored and old != new:
+            out.append(f"{key}: the run has {old!r}, this command line {new!r}")
+    return out
+
+
+def trim_curve(out: Path, steps: int) -> None:
+    """Before resuming at ``steps``: drop learning-curve points after it (they evaluated training the resume
+    discards), so the curve goes on from there; an unreadable curve is moved aside with a warning."""
+    file = out / "eval" / "curve.json"
+    if not file.exists():
+        return
+    try:
+        points = json.loads(file.read_text())
+        kept = [p for p in points if int(p["timesteps"]) <= steps]
+    except (OSError, ValueError, TypeError, KeyError) as exc:  # TypeError, KeyError: not a list of points
+        aside = file.with_name(file.name + ".unreadable")
+        os.replace(file, aside)
+        warn(f"{file} is unreadable ({exc}); moved to {aside}, the learning curve starts again")
+        return
+    if len(kept) < len(points):
+        print(f"dropping {len(points) - len(kept)} learning-curve points after step {steps}")
+        atomic(file, lambda f: Path(f).write_text(json.dumps(kept, indent=1)))
+
+
+def save_state(model, out: Path, ckpt_dir: Path) -> list[str]:
+    """The model and its normalisation as model.zip, vecnormalize.pkl and a checkpoint at this step (so a
+    resume continues from here), each written atomically; returns the files written."""
+    steps = model.num_timesteps
+    norm = model.get_vec_normalize_env()
+    ckpt_dir.mkdir(parents=True, exist_ok=True)
+    files = [(out / "model.zip", model.save)]
+    if norm is not None:  # a checkpoint's normalisation first: its model file means both are whole
+        files += [(out / "vecnormalize.pkl", norm.save), (ckpt_dir / f"rl_model_vecnormalize_{steps}_steps.pkl", norm.save)]
+    files.append((ckpt_dir / f"rl_model_{steps}_steps.zip", model.save))
+    for target, write in files:
+        atomic(target, write)
+    return [str(target.relative_to(out)) for target, _ in files]
+
+
+def _count(minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """An argparse type: a whole number in [minimum, maximum], else an error naming the option."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            limit = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+            raise argparse.ArgumentTypeError(f"must be {limit}, got {value}")
+        return value
+    return parse
 
 
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--algo", default="ppo", choices=list(SB3_ALGORITHMS))
     ap.add_argument("--task", default="O-A", choices=list(TASKS))
-    ap.add_argument("--timesteps", type=int, help="total environment steps (default: the Zoo file's n_timesteps)")
-    ap.add_argument("--n-envs", type=int, help="parallel environments (default: the Zoo file's n_envs)")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--timesteps", type=_count(1), help="total environment steps (default: the Zoo file's n_timesteps)")
+    ap.add_argument("--n-envs", type=_count(1), help="parallel environments (default: the Zoo file's n_envs)")
+    ap.add_argument("--seed", type=_count(0, 2**32 - 1), default=0)
     ap.add_argument("--out", help="run directory (default: runs/TASK-ALGO-seedSEED, numbered on if taken)")
     ap.add_argument("--resume", action="store_true", help="continue from the run directory's last checkpoint")
+    ap.add_argument("--allow-mismatch", action="store_true",
+                    help="with --resume: continue even if the command line's settings differ from the run's")
     ap.add_argument("--conf-file", type=Path, help="Zoo-format hyper-parameters (default: agents/hyperparams/ALGO.yml)")
     ap.add_argument("--hyperparams", nargs="+", action=StoreDict, default={}, metavar="KEY:VALUE",
                     help="override hyper-parameters, e.g. learning_rate:3e-4 n_envs:4")
     ap.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, metavar="KEY:VALUE",
                     help="override the registered id's env options, e.g. shaping:0.5")
-    ap.add_argument("--eval-episodes", type=int, default=50, help="episodes of the final evaluation")
-    ap.add_argument("--eval-freq", type=int, default=20000, help="steps between periodic evaluations")
-    ap.add_argument("--checkpoint-freq", type=int, default=20000, help="steps between checkpoints")
+    ap.add_argument("--eval-episodes", type=_count(1), default=50, help="episodes of the final evaluation")
+    ap.add_argument("--eval-freq", type=_count(1), default=20000, help="steps between periodic evaluations")
+    ap.add_argument("--checkpoint-freq", type=_count(1), default=20000, help="steps between checkpoints")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-tracker", action="store_true", help="leave the tracker out of the final table")
     ap.add_argument("--no-imitation", action="store_true", help="skip the behaviour-cloning warm start")
@@ -122,9 +251,12 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    if args.allow_mismatch and not args.resume:
+        print("error: --allow-mismatch goes with --resume", file=sys.stderr)
+        return 2
     import gymnasium as gym
     import torch
-    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.callbacks import CheckpointCallback, ConvertCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -134,22 +266,28 @@ def main(argv=None) -> int:
     import sweeper_env  # noqa: F401  (registers the environments)
     from agents import evaluate as ev
     from agents.base import sb3_class
-    from agents.callbacks import QueryEvalCallback
+    from agents.callbacks import QueryEvalCallback, curve
     from agents.plots import learning_curve
 
     torch.set_num_threads(1)  # small MLPs train faster on one thread here
     task = get_task(args.task)
     env_id = task.env_id
-    params = {**load_hyperparams(env_id, args.conf_file or AGENTS_DIR / "hyperparams" / f"{args.algo}.yml"),
-              **args.hyperparams}
-    total = int(args.timesteps or params.get("n_timesteps"))
-    n_envs = int(args.n_envs or params.get("n_envs", 1))
+    conf_file = args.conf_file or AGENTS_DIR / "hyperparams" / f"{args.algo}.yml"
+    try:
+        params = {**load_hyperparams(env_id, conf_file), **args.hyperparams}
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        print(f"error: --conf-file {conf_file}: {' '.join(str(exc).split())}", file=sys.stderr)  # one line
+        return 2
+    total = args.timesteps if args.timesteps is not None else int(params.get("n_timesteps"))
+    n_envs = args.n_envs if args.n_envs is not None else int(params.get("n_envs", 1))
     normalize = params.get("normalize", False)
     policy = params.get("policy", "MlpPolicy")
     noise_type, noise_std = params.get("noise_type"), float(params.get("noise_std", 0.1))
     algo_kwargs = {k: v for k, v in params.items() if k not in ZOO_KEYS}
     env_kwargs = {**gym.spec(env_id).kwargs, **args.env_kwargs}
     imitation = train_settings(env_id).get("imitation", {}) or {}
+    config = {"task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
+              "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()}}
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
     if args.out is None and not args.resume:
         # like the RL Zoo: a default run folder that is taken gets the next free number
@@ -158,21 +296,47 @@ def main(argv=None) -> int:
             out = Path(f"runs/{args.task}-{args.algo}-seed{args.seed}-{k}")
             k += 1
     ckpt_dir = out / "checkpoints"
+    found = checkpoints(ckpt_dir)
     if args.resume:
-        found = latest_checkpoint(ckpt_dir)
-        if found is None:
+        if not found:
             print(f"error: --resume but no checkpoint in {ckpt_dir}", file=sys.stderr)
             return 2
-    elif (out / "model.zip").exists() or latest_checkpoint(ckpt_dir) is not None:
+        try:
+            stored = json.loads((out / "config.json").read_text())
+        except (OSError, ValueError):
+            stored = None
+        differ = mismatches(stored, config)
+        if differ and not args.allow_mismatch:
+            print(f"error: --resume of {out} with other settings ({'; '.join(differ)}); use the run's settings "
+                  f"or pass --allow-mismatch", file=sys.stderr)
+            return 2
+        for line in differ:
+            warn(f"resuming with other settings (--allow-mismatch): {line}")
+        if differ:
+            config["previous"] = stored
+    elif (out / "model.zip").exists() or found:
         print(f"error: {out} already holds a run; use --resume to continue it or --out for a new one", file=sys.stderr)
         return 2
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps({
-        "task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
-        "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()},
-    }, indent=1))
 
+    # Everything the command line can get wrong is checked before the run directory exists, so a refused
+    # run leaves nothing behind (nor shifts the next default run's number).
     algo = sb3_class(args.algo)
+    unknown = sorted(set(algo_kwargs) - set(inspect.signature(algo.__init__).parameters))
+    if unknown:
+        print(f"error: --hyperparams/{conf_file.name}: {args.algo} takes no {unknown}", file=sys.stderr)
+        return 2
+    try:
+        gym.make(env_id, **args.env_kwargs).close()
+    except (TypeError, ValueError) as exc:
+        print(f"error: --env-kwargs: {exc}", file=sys.stderr)
+        return 2
+    try:
+        importlib.import_module("torch.utils.tensorboard")  # what SB3 needs for tensorboard_log
+        tb_dir = str(out / "tb")
+    except ImportError:
+        warn("tensorboard is not installed: training without TensorBoard logs (pip install tensorboard)")
+        tb_dir = None
+
     if n_envs > 1:  # the native vector env: every sub-env's step in one batched numpy pass
         from gymnasium.vector import AutoresetMode
         from stable_baselines3.common.vec_env import VecMonitor
@@ -186,37 +350,68 @@ def main(argv=None) -> int:
         venv = make_vec_env(env_id, n_envs=1, seed=args.seed, env_kwargs=args.env_kwargs, vec_env_cls=DummyVecEnv)
     gamma = algo_kwargs.get("gamma", 0.99)
     if args.resume:
-        model_file, norm_file, steps = found
-        venv = VecNormalize.load(str(norm_file), venv) if norm_file else venv
-        model = algo.load(str(model_file), env=venv, device="cpu", tensorboard_log=str(out / "tb"))
+        model = None
+        for steps, model_file, norm_file in found:
+            if normalize and norm_file is None:
+                warn(f"checkpoint {model_file} has no normalisation file beside it; trying the one before")
+                continue
+            try:
+                env = VecNormalize.load(str(norm_file), venv) if norm_file else venv
+                model = algo.load(str(model_file), env=env, device="cpu", tensorboard_log=tb_dir)
+                break
+            except Exception as exc:  # a truncated zip or pickle fails in many ways; any means unusable
+                warn(f"checkpoint {model_file} does not load ({type(exc).__name__}: {exc}); trying the one before")
+        if model is None:
+            print(f"error: no checkpoint in {ckpt_dir} loads", file=sys.stderr)
+            return 2
         print(f"resuming {out} from step {model.num_timesteps}")
     else:
         if normalize:
             venv = VecNormalize(venv, gamma=gamma, **(normalize if isinstance(normalize, dict) else {}))
         if noise_type == "normal":
             algo_kwargs["action_noise"] = NormalActionNoise(np.zeros(2), noise_std * np.ones(2))
-        model = algo(policy, venv, seed=args.seed, device="cpu", tensorboard_log=str(out / "tb"), verbose=0, **algo_kwargs)
+        try:
+            model = algo(policy, venv, seed=args.seed, device="cpu", tensorboard_log=tb_dir, verbose=0, **algo_kwargs)
+        except (TypeError, ValueError, AssertionError) as exc:  # SB3 checks its arguments with asserts too
+            print(f"error: --hyperparams/{conf_file.name}: {args.algo} refuses them: {exc}", file=sys.stderr)
+            return 2
         if imitation.get("episodes", 0) > 0 and not args.no_imitation:
             from agents.imitation import clone
 
             clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
+    out.mkdir(parents=True, exist_ok=True)
+    atomic(out / "config.json", lambda f: Path(f).write_text(json.dumps(config, indent=1, default=repr)))
+
+    if args.resume:
+        trim_curve(out, model.num_timesteps)
+    stop = SignalStop()
     callbacks = [
         CheckpointCallback(save_freq=max(args.checkpoint_freq // n_envs, 1), save_path=str(ckpt_dir),
                            save_vecnormalize=True),
         QueryEvalCallback(lambda: gym.make(env_id, **args.env_kwargs), args.eval_freq, out, args.algo, args.task,
                           **curve_episodes(task, env_kwargs)),
+        ConvertCallback(lambda _locals, _globals: stop.signum is None),  # False ends learn() cleanly
     ]
-    remaining = total - model.num_timesteps
+    first_step, remaining = model.num_timesteps, total - model.num_timesteps
     start = time.perf_counter()
     if remaining > 0:
-        model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=not args.no_progress,
-                    reset_num_timesteps=not args.resume, tb_log_name=args.algo)
+        with stop:
+            model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=not args.no_progress,
+                        reset_num_timesteps=not args.resume, tb_log_name=args.algo)
+    else:
+        print(f"nothing to train: the run is at step {model.num_timesteps}, --timesteps is {total}")
     wall = time.perf_counter() - start
-    model.save(str(out / "model.zip"))
-    if isinstance(model.get_env(), VecNormalize):
-        model.get_env().save(str(out / "vecnormalize.pkl"))
+    saved = save_state(model, out, ckpt_dir)
+    if stop.signum is not None:
+        name = signal.Signals(stop.signum).name
+        print(f"{name} at step {model.num_timesteps}: saved {', '.join(saved)} in {out}, and {len(curve(out))} "
+              f"learning-curve points in eval/curve.json; continue with: python train.py --out {out} --resume",
+              file=sys.stderr)
+        return SIGNAL_EXIT[stop.signum]
     best = out / "best_model.zip"
-    chosen = best if best.exists() else out / "model.zip"
+    chosen = best if zip_ok(best) else out / "model.zip"
+    if best.exists() and chosen != best:
+        warn(f"{best} is damaged; evaluating {chosen} instead")
 
     rows, runs = [], {}
     eval_kwargs = {k: v for k, v in env_kwargs.items() if k != "task"}
@@ -234,7 +429,7 @@ def main(argv=None) -> int:
     (out / "evaluation.json").write_text(json.dumps(result, indent=1))
     ev.plot_trajectories(out / "trajectories.png", optimum_info, runs, f"{args.task}: {args.algo} vs tracker vs optimum")
     learning_curve(out, out / "learning_curve.png")
-    trained = model.num_timesteps - (steps if args.resume else 0)
+    trained = model.num_timesteps - first_step
     print(f"\n{args.task}: {model.num_timesteps} steps in {wall:.0f} s (this session: {trained / max(wall, 1e-9):.0f} steps/s "
           f"with {n_envs} envs); run directory {out}")
     print(f"planner optimum: time {summary['optimal_time_mean']:.2f} s, length {summary['optimal_length_mean']:.2f}")
