@@ -364,9 +364,9 @@ def wait_for(file: Path, proc: subprocess.Popen, timeout: float = 300) -> None:
 
 
 def state(run: Path) -> tuple[set[str], list[int]]:
-    """The run's checkpoint files and its evaluation history's steps."""
-    with np.load(run / "eval" / "evaluations.npz") as data:
-        return {f.name for f in (run / "checkpoints").iterdir()}, data["timesteps"].tolist()
+    """The run's checkpoint files and its learning curve's steps."""
+    points = json.loads((run / "eval" / "curve.json").read_text())
+    return {f.name for f in (run / "checkpoints").iterdir()}, [p["timesteps"] for p in points]
 
 
 def test_killed_and_interrupted_runs_lose_nothing(tmp_path):
