@@ -126,9 +126,6 @@ def test_random_scenes_are_refused_or_planned_around(data, query):
     start, goal = (np.array(p) for p in query)
     if not scene.obstacles or min(min_distance(scene, np.array([start])), min_distance(scene, np.array([goal]))) < scene.clearance:
         return
-    if planner.graph.n_static_nodes == 0:  # a known tangent-graph crash (test_reliability keeps it, xfail)
-        event("skipped: no tangents between obstacles")
-        return
     try:
         path = planner.shortest(start, goal)
     except PlanningError:

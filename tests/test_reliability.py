@@ -135,8 +135,6 @@ def test_planner_refuses_what_it_cannot_plan(planner):
     assert far == pytest.approx(planner.shortest((20, 20), (300, 300), 1.2).length, abs=1e-6)
 
 
-@pytest.mark.xfail(raises=IndexError, strict=True, reason="graph.py: a scene with no tangent between two "
-                   "obstacles (one obstacle, or all overlapping) indexes an empty static_arc_ok; not this change's file")
 def test_one_obstacle_scene_is_planned_around():
     scene = scene_from_dict(one_obstacle({"type": "circle", "center": [100, 100], "radius": 10}))
     path = Planner(scene).shortest((20, 20), (180, 180))

@@ -201,6 +201,8 @@ class SweeperEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.observation = Observation(default_parts(self.n_rays), obs_mode)
         self._goal_scale = goal_scale(self.scene.bounds)
+        if obs_mode == "goal":
+            self.compute_reward = self.goal_reward
         self.observation_space = self.observation.space
         self.world: World | None = None
         self._episode: Episode | None = None
@@ -252,8 +254,9 @@ class SweeperEnv(gym.Env):
         target = self.episode.targets[min(st.stage, len(self.episode.targets) - 1)]
         return (np.array([st.x, st.y]) - centre) / half, (np.asarray(target, float) - centre) / half
 
-    def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
-        """The goal layout's reward, for any batch of (achieved, desired) pairs (HER relabels with it):
+    def goal_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
+        """The goal layout's reward, for any batch of (achieved, desired) pairs (HER relabels with it;
+        ``compute_reward`` is this method in the goal layout, and absent otherwise, as GoalEnv checkers expect):
         0 where the achieved point is within ``goal_tolerance`` of the desired one, else -control_period
         (time spent), minus the penalty where ``info`` says the step broke a rule (``cost`` > 0) and
         violations end episodes. ``info`` is a dict, or a sequence of dicts, one per pair."""
@@ -411,7 +414,7 @@ class SweeperEnv(gym.Env):
             info["penalty"] = self.episode.penalty
             centre, half = self._goal_scale
             desired = (np.asarray(aimed, float) - centre) / half
-            return obs, float(self.compute_reward(obs["achieved_goal"], desired, info)), terminated, truncated, info
+            return obs, float(self.goal_reward(obs["achieved_goal"], desired, info)), terminated, truncated, info
         return obs, float(sum(terms.values())), terminated, truncated, info
 
     def _apply_action(self, action) -> Command:

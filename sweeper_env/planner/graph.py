@@ -283,7 +283,7 @@ class GraphQuery:
         chain_from, chain_to = order[has_next], nxt[has_next]
         known = np.zeros(len(chain_from), bool)
         cached = graph.static_arc_ok
-        if cached is not None and len(order):
+        if cached is not None and len(cached) and len(order):
             # A chain arc between static nodes was checked at build; an arc inside a checked static arc is
             # a part of it. Find each position's static predecessor (cyclic within its group).
             marks = np.where(order < n0, np.arange(len(order)), -1)

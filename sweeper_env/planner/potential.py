@@ -69,6 +69,9 @@ class NodeDistances:
         inside a legal chain arc, and whether the circle has nodes at all."""
         group = circle * 2 + (direction < 0)
         key = np.mod(point_angle * direction, TWO_PI)
+        if not len(self.key):  # no tangent joins two obstacles (one obstacle, say): no node to land on
+            none = np.zeros(np.shape(key), int)
+            return none, np.zeros(np.shape(key)), none.astype(bool), none.astype(bool)
         gs, ge = self.group_start[group], self.group_end[group]
         has = ge > gs
         top = max(len(self.key) - 1, 0)
