@@ -18,6 +18,8 @@ VECTOR_ENTRY_POINT = "sweeper_env.env.vector:SweeperVectorEnv"
 
 register(id="sweeper_env/Sweeper-v0", entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
 for _task in TASKS.values():
+    # the generalist sees where the shortest route turns next (route_hint): see docs and SweeperEnv
+    _kwargs = {"task": _task.name, "speed_limiter": True, "max_episode_steps": _task.max_episode_steps}
     register(id=_task.env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
-             kwargs={"task": _task.name, "speed_limiter": True, "max_episode_steps": _task.max_episode_steps},
+             kwargs={**_kwargs, "route_hint": True} if _task.random else _kwargs,
              max_episode_steps=_task.max_episode_steps)

@@ -118,6 +118,36 @@ def _lidar_batch(v) -> np.ndarray:
     return v.lidar_ranges() / v.lidar_range
 
 
+def _route(env) -> tuple:
+    """The shortest route's next corner in the robot frame: its bearing's cos and sin, its distance / diagonal."""
+    st = env.state
+    corner = env.episode.distance_to_go.first_corner(st.x, st.y, min(st.stage, len(env.episode.targets) - 1))
+    return _bearing(corner[0] - st.x, corner[1] - st.y, st.heading, env.diagonal)
+
+
+def _bearing(dx, dy, heading, diagonal):
+    c, s = np.cos(heading), np.sin(heading)
+    forward, left = c * dx + s * dy, -s * dx + c * dy
+    dist = np.hypot(forward, left)
+    safe = np.where(dist > 0, dist, 1.0)
+    return np.where(dist > 0, forward / safe, 1.0), np.where(dist > 0, left / safe, 0.0), dist / diagonal
+
+
+def _route_batch(v) -> np.ndarray:
+    k = np.minimum(v.stage, v.n_targets - 1)
+    corner = np.array([ep.distance_to_go.first_corner(x, y, s) for ep, x, y, s in zip(v.episodes, v.x, v.y, k)])
+    return np.stack(_bearing(corner[:, 0] - v.x, corner[:, 1] - v.y, v.heading, v.diagonal), axis=1)
+
+
+def route_part() -> Part:
+    """The route hint (``route_hint=True``): where the shortest route to the next target turns first.
+
+    The issue that asked for a generalist allowed "the goal's bearing relative to the planner's first
+    corner"; this is that corner, not the path: from it on the policy still has to find its way.
+    """
+    return Part("route", 3, -1.0, 1.0, _route, _route_batch)
+
+
 def default_parts(n_rays: int) -> list[Part]:
     """The parts of the observation, in the flat vector's order."""
     return [
@@ -133,7 +163,7 @@ def default_parts(n_rays: int) -> list[Part]:
 
 LAYOUTS = ("flat", "dict", "goal")
 #: Parts that depend on where the goal is: a goal-conditioned layout leaves them out of "observation".
-GOAL_PARTS = ("goal",)
+GOAL_PARTS = ("goal", "route")
 
 
 def goal_scale(bounds) -> tuple[np.ndarray, float]:

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from sweeper_env import geometry
 from sweeper_env.env import optimum
 from sweeper_env.env.episode import Command, Episode, Motion, RobotState, episode_summary
-from sweeper_env.env.observation import Observation, default_parts, goal_scale
+from sweeper_env.env.observation import Observation, default_parts, goal_scale, route_part
 from sweeper_env.pieces import Line, inside_bounds, motion_piece
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import TourPotential
@@ -66,6 +66,7 @@ class SweeperEnv(gym.Env):
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
     | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids pass their TimeLimit's count) |
+    | `route_hint` | `False` | add the `route` part: bearing (cos, sin) and distance / diagonal of the shortest route's next corner (not the path; `SweeperRandom-v0` turns it on) |
 
     ## Action Space
 
@@ -93,6 +94,7 @@ class SweeperEnv(gym.Env):
     | 6 | speed_limit | rollover limit at the last curvature / 5 |
     | 7-11 | goal | next target in the robot frame (forward, left) / diagonal, its distance / diagonal, and the cos, sin of its bearing |
     | 12- | lidar | ranges / ``lidar_range`` over ``lidar_fov_deg`` (0 = touching, 1 = nothing in range) |
+    | last 3 | route | with ``route_hint``: the shortest route's next corner, as the goal's 3 last entries |
 
     ## Rewards
 
@@ -142,6 +144,7 @@ class SweeperEnv(gym.Env):
         field_spacing: float = 8.0,
         optimal_time: str = "fastest",
         max_episode_steps: int | None = None,
+        route_hint: bool = False,
     ):
         self.task = get_task(task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -158,7 +161,8 @@ class SweeperEnv(gym.Env):
             raise ValueError(f"goal_tolerance must be below {MIN_RANDOM_SEPARATION:g}, got {goal_tolerance!r}")
         if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
             raise ValueError(f"n_rays must be a non-negative integer, got {n_rays!r}")
-        for name, value in (("terminate_on_violation", terminate_on_violation), ("speed_limiter", speed_limiter)):
+        for name, value in (("terminate_on_violation", terminate_on_violation), ("speed_limiter", speed_limiter),
+                            ("route_hint", route_hint)):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
         if not (start_heading is None or start_heading == "random"):
@@ -199,7 +203,8 @@ class SweeperEnv(gym.Env):
         self.planner = planner_for(self.scene)
         self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.observation = Observation(default_parts(self.n_rays), obs_mode)
+        self.route_hint = bool(route_hint)
+        self.observation = Observation(default_parts(self.n_rays) + ([route_part()] if self.route_hint else []), obs_mode)
         self._goal_scale = goal_scale(self.scene.bounds)
         if obs_mode == "goal":
             self.compute_reward = self.goal_reward

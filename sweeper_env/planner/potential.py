@@ -188,6 +188,8 @@ class GoalPotential:
         self.spacing = departures.spacing
         self.shape = departures.shape
         self.values = np.full(self.shape[0] * self.shape[1], np.nan)
+        # per grid point, where its shortest route first touches a clearance circle (or the goal itself)
+        self.first = np.full((self.shape[0] * self.shape[1], 2), np.nan)
         self.node_to_goal, self.leg_key, self.leg_line = _legs if _legs is not None else _last_legs(departures, self.goal[None])[0]
 
     @classmethod
@@ -242,6 +244,23 @@ class GoalPotential:
         ii = np.arange(max(i - reach + 1, 0), min(i + reach + 1, nx))
         jj = np.arange(max(j - reach + 1, 0), min(j + reach + 1, ny))
         return (ii[:, None] * ny + jj[None]).ravel()
+
+    def first_corner(self, x: float, y: float) -> np.ndarray:
+        """Where the shortest route from the grid point nearest (x, y) (of its cell's legal corners) first
+        touches a clearance circle, or the goal where the goal is in sight: the route's next corner."""
+        s = self.spacing
+        nx, ny = self.shape
+        px = min(max((x - self.dep.origin[0]) / s, 0.0), nx - 1 - 1e-9)
+        py = min(max((y - self.dep.origin[1]) / s, 0.0), ny - 1 - 1e-9)
+        i, j = int(px), int(py)
+        corners = np.array([i * ny + j, (i + 1) * ny + j, i * ny + j + 1, (i + 1) * ny + j + 1])
+        if np.isnan(self.values[corners]).any():
+            self.grid_values(self.block(i, j))
+        order = np.argsort(np.hypot(px - np.array([i, i + 1, i, i + 1]), py - np.array([j, j, j + 1, j + 1])))
+        for k in corners[order]:
+            if np.isfinite(self.values[k]):
+                return self.first[k]
+        return self.goal
 
     def exact_at_grid(self, x: float, y: float) -> float:
         """The exact value at the grid point nearest (x, y) (for tests and benchmarks)."""
@@ -306,9 +325,12 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     leg_line = np.stack([p.leg_line for p in pots])[owner]
     goal = np.stack([p.goal for p in pots])[owner]
     via = np.full(len(point), np.inf)
+    pick = np.zeros(len(point), int)  # the departure (circle, direction) the best route leaves on
     if dep.graph.n_static_nodes:  # onto a circle, to its next node, through the graph, off onto the goal
         to_goal = np.stack([p.node_to_goal for p in pots])
-        via = np.min(dep.cost(point) + to_goal[owner[:, None], dep.node[point]], axis=1)
+        through = dep.cost(point) + to_goal[owner[:, None], dep.node[point]]
+        pick = np.argmin(through, axis=1)
+        via = through[np.arange(len(point)), pick]
     # onto a circle and off it again onto the goal before reaching a node
     between = np.mod(leg_key - dep.key[point], TWO_PI)
     one = np.isfinite(dep.line[point]) & np.isfinite(leg_line) & (between <= dep.to_next[point] + 1e-12)
@@ -317,8 +339,17 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
         r, j = np.nonzero(unsure)
         d = np.where(j % 2 == 0, 1.0, -1.0)
         one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[point][r, j] * d, d * between[r, j])
-    length = dep.line[point] + dep.radius[None] * between + leg_line
-    via = np.minimum(via, np.min(np.where(one, length, np.inf), axis=1))
+    first = goal.copy()
+    if dep.line.shape[1]:  # a scene without obstacles has no circles to go round
+        length = np.where(one, dep.line[point] + dep.radius[None] * between + leg_line, np.inf)
+        best_one = np.argmin(length, axis=1)
+        shorter = length[np.arange(len(point)), best_one] < via
+        pick = np.where(shorter, best_one, pick)
+        via = np.where(shorter, length[np.arange(len(point)), best_one], via)
+        # where the route first touches a clearance circle: the tangent point of the chosen departure
+        circle = pick // 2
+        angle = dep.key[point, pick] * np.where(pick % 2 == 0, 1.0, -1.0)
+        first = dep.graph.centers[circle] + dep.graph.radii[circle][:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
     legal = dep.legal[point]
     p = dep.point(point)
     direct = np.hypot(*(goal - p).T)
@@ -326,10 +357,13 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     if len(maybe):
         seen = geometry.min_clearance_segments(scene, p[maybe], goal[maybe], scene.clearance) >= scene.clearance - TOL
         via[maybe[seen]] = direct[maybe[seen]]
+        first[maybe[seen]] = goal[maybe[seen]]
     value = np.where(legal, via, np.inf)
+    first[~np.isfinite(value)] = np.nan
     ends = np.cumsum([len(todo[k]) for k in live])
     for pot, lo, hi in zip(pots, np.r_[0, ends[:-1]], ends):
         pot.values[point[lo:hi]] = value[lo:hi]
+        pot.first[point[lo:hi]] = first[lo:hi]
 
 
 def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
@@ -391,3 +425,6 @@ class TourPotential:
 
     def at(self, x: float, y: float, stage: int) -> float:
         return self.legs[stage].at(x, y) + float(self.rest[stage])
+
+    def first_corner(self, x: float, y: float, stage: int) -> np.ndarray:
+        return self.legs[stage].first_corner(x, y)
