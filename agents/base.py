@@ -28,15 +28,27 @@ class Agent:
 
 
 class SB3Agent(Agent):
-    """A trained Stable-Baselines3 model, acting deterministically."""
+    """A trained Stable-Baselines3 model, acting deterministically; ``normalizer`` (a ``VecNormalize`` that
+    normalised observations in training) is applied to each observation first."""
 
-    def __init__(self, model, kind: str):
+    def __init__(self, model, kind: str, normalizer=None):
         self.model = model
         self.kind = kind
+        self.normalizer = normalizer if normalizer is not None and normalizer.norm_obs else None
 
     def act(self, obs, env) -> np.ndarray:
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize_obs(obs)
         action, _ = self.model.predict(obs, deterministic=True)
         return action
+
+
+def normalizer_file(model: Path) -> Path | None:
+    """The ``vecnormalize.pkl`` saved with ``model``: beside it (train.py's run folder) or in the folder of
+    an RL Zoo run's settings."""
+    model = Path(model)
+    found = [model.parent / "vecnormalize.pkl", *sorted(model.parent.glob("*/vecnormalize.pkl"))]
+    return next((f for f in found if f.exists()), None)
 
 
 #: Stable-Baselines3 algorithms train.py can train and evaluation can load, by name.
@@ -72,7 +84,13 @@ def _sb3(name: str) -> Callable[[Path | None], Agent]:
     def make(model: Path | None) -> Agent:
         if model is None:
             raise ValueError(f"agent {name!r} needs a model file")
-        return SB3Agent(sb3_class(name).load(str(model), device="cpu"), name)
+        import pickle
+
+        normalizer, norm = None, normalizer_file(model)
+        if norm is not None:
+            with open(norm, "rb") as f:
+                normalizer = pickle.load(f)
+        return SB3Agent(sb3_class(name).load(str(model), device="cpu"), name, normalizer)
 
     return make
 

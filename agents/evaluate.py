@@ -26,11 +26,36 @@ CAUSES = ("collision", "rollover", "time_limit", "out_of_bounds")
 
 
 def run_config(model: FilePath) -> dict:
-    """What a model was trained with: its run's config.json, or ``<model>.json`` beside it (shipped ones)."""
-    for cfg in (FilePath(model).with_suffix(".json"), FilePath(model).parent / "config.json"):
+    """What a model was trained with: its run's config.json, ``<model>.json`` beside it (shipped ones), or an
+    RL Zoo run's ``ENV/args.yml`` (its env id's registered options with the run's ``--env-kwargs``)."""
+    model = FilePath(model)
+    for cfg in (model.with_suffix(".json"), model.parent / "config.json"):
         if cfg.exists():
             return dict(json.loads(cfg.read_text()))
-    return {}
+    zoo = sorted(model.parent.glob("*/args.yml"))
+    return zoo_config(zoo[0]) if zoo else {}
+
+
+def zoo_config(args_file: FilePath) -> dict:
+    """The run settings in an RL Zoo ``args.yml``, as train.py's config.json has them."""
+    import gymnasium as gym
+    import yaml
+
+    import sweeper_env  # noqa: F401  (registers the environments)
+
+    class ZooLoader(yaml.SafeLoader):
+        """The Zoo writes its settings as OrderedDicts; read them as plain dicts without running Python tags."""
+
+    ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+                              lambda loader, node: dict(loader.construct_sequence(node.value[0], deep=True)))
+    try:
+        args = yaml.load(FilePath(args_file).read_text(), Loader=ZooLoader)
+        env_id = args["env"]
+        env_kwargs = {**gym.spec(env_id).kwargs, **(args.get("env_kwargs") or {})}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, gym.error.Error) as exc:
+        raise ValueError(f"{args_file}: not a readable RL Zoo args.yml of a sweeper_env id ({exc})") from exc
+    return {"env_id": env_id, "env_kwargs": env_kwargs, "algo": args.get("algo"), "seed": args.get("seed"),
+            "source": str(args_file)}
 
 
 def run_env_kwargs(model: FilePath) -> dict:
@@ -201,7 +226,10 @@ def main(argv=None) -> int:
                 ap.error(f"model {model} does not exist")
         else:
             ap.error(f"--agent {args.agent} needs --model PATH or --pretrained")
-        stored = run_config(model)
+        try:
+            stored = run_config(model)
+        except ValueError as exc:
+            ap.error(str(exc))
     trained_on = stored.get("env_kwargs", {}).get("task") or stored.get("task")
     task = args.task or ("random" if queries is not None else None) or trained_on or "O-A"
     if queries is not None and task != "random":

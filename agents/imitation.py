@@ -17,16 +17,17 @@ from .tracker import Tracker
 
 
 def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, max_steps: int = 5000,
-            driver=None):
+            driver=None, replan: float | None = None):
     """(observations (N, obs), expert actions (N, 2)) from ``episodes`` rollouts.
 
     The tracker drives (``driver`` None) or ``driver(obs)`` does; noise of up to ``noise`` is added to the
-    driven action; every state is labelled with the tracker's action.
+    driven action; every state is labelled with the tracker's action (with ``replan``, the tracker plans
+    again from wherever the robot has drifted to, see :class:`Tracker`).
     """
     rng = np.random.default_rng(seed)
     obs_list, act_list = [], []
     env = make_env()
-    tracker = Tracker(margin=margin)  # a wider berth than the tracker's own leaves room for cloning errors
+    tracker = Tracker(margin=margin, replan=replan)  # a wider berth than the tracker's own leaves room for cloning errors
     for k in range(episodes):
         obs, _ = env.reset(seed=seed + k)
         if tracker.reset(env) is None:
@@ -48,9 +49,9 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
 
 def clone(model, make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, epochs: int = 300,
           log_std: float = -1.6, dagger_rounds: int = 0, dagger_episodes: int | None = None, dagger_epochs: int | None = None,
-          log=print) -> float:
+          replan: float | None = None, log=print) -> float:
     """Behaviour cloning of the tracker, then ``dagger_rounds`` DAgger rounds; returns the final MSE."""
-    obs, acts = collect(make_env, episodes, noise, seed, margin)
+    obs, acts = collect(make_env, episodes, noise, seed, margin, replan=replan)
     mse = pretrain(model, obs, acts, epochs, log_std=log_std, seed=seed)
     log(f"behaviour cloning of the tracker: {len(obs)} states, action MSE {mse:.4f}")
 
@@ -59,7 +60,7 @@ def clone(model, make_env, episodes: int, noise: float, seed: int, margin: float
 
     for r in range(dagger_rounds):
         more_obs, more_acts = collect(make_env, dagger_episodes or episodes, noise / 2, seed + 100_000 * (r + 1), margin,
-                                      driver=driver)
+                                      driver=driver, replan=replan)
         obs, acts = np.concatenate([obs, more_obs]), np.concatenate([acts, more_acts])
         mse = pretrain(model, obs, acts, dagger_epochs or epochs, log_std=log_std, seed=seed + r + 1)
         log(f"DAgger round {r + 1}: {len(more_obs)} states driven by the policy, {len(obs)} in all, action MSE {mse:.4f}")

@@ -20,14 +20,16 @@ sweeper_env/SweeperTour-v0:
     dagger_rounds: 2
     dagger_episodes: 20
     dagger_epochs: 100
-# The generalist: many drawn queries, and DAgger rounds in which the cloned policy drives.
+# The generalist: many drawn queries, and DAgger rounds in which the cloned policy drives; the tracker
+# re-plans from wherever the policy drifts to (replan: distance in units), so its labels there are optimal.
 sweeper_env/SweeperRandom-v0:
   imitation:
-    episodes: 300
+    episodes: 1000
     noise: 0.15
-    epochs: 60
+    epochs: 40
     margin: 1.0
     log_std: -1.6
+    replan: 1.0
     dagger_rounds: 3
-    dagger_episodes: 200
-    dagger_epochs: 30
+    dagger_episodes: 400
+    dagger_epochs: 20

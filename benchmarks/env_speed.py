@@ -1,67 +1,61 @@
-"""Environment speed: ``python benchmarks/env_speed.py [--steps N]``.
+"""Environment speed at training scale: ``python benchmarks/env_speed.py [--quick] [--plot docs/env_speed.png]``.
 
-Prints steps per second of SweeperEnv (flat and dict observations, single and vectorised) beside
-CartPole-v1 and a bare Pymunk loop doing the same queries as a step (a space step, a clearance query and
-the lidar's ray casts one at a time), all measured in this run, with their ratios; and the share of a step
-spent on reward shaping.
+The workload is the one training meets: the random task (random start, heading and goal) with
+``speed_limiter=True`` and uniform random actions, so episodes are short (about 160 steps) and resets
+count. Every figure is measured in this run beside a bare Pymunk loop doing a step's queries (a space step,
+a nearest-point query and 32 rays cast one at a time), and printed as steps/s and as a multiple of that
+loop:
+
+- the single env (flat and dict observations), a fixed task (O-A) for comparison, and CartPole-v1;
+- Gymnasium's SyncVectorEnv of 8 single envs, and the native vector env (``vectorization_mode=
+  "vector_entry_point"``) at N = 1, 8, 64, 256 and 1024, with the process's peak memory at N = 1024;
+- the cost of a reset (single env, and per sub-env of a batched vector reset);
+- the cold start: ``gym.make`` plus the first ``reset()`` of every task in a fresh process with an empty
+  optimum cache (numba's compiled code cached, as after the first run on a machine);
+- the lidar (32 rays, one robot and 1024 at once) with the numba kernels and with numpy
+  (``SWEEPER_ENV_NUMBA=0``), and the native vector env at N = 256 with numpy, in a subprocess.
+
+Numbers are for the machine it runs on; the README quotes a run on the 2-core development machine.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pymunk
 
-import sweeper_env  # noqa: F401  (registers the environment)
+import sweeper_env  # noqa: F401  (registers the environments)
+from sweeper_env import kernels
 from sweeper_env.env import SweeperEnv
+from sweeper_env.env.vector import SweeperVectorEnv
+from sweeper_env.planner import planner_for
 from sweeper_env.scene import default_scene
+from sweeper_env.tasks import TASKS
 from sweeper_env.world import World
 
-
-def actions(n: int) -> np.ndarray:
-    rng = np.random.default_rng(0)
-    a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-    a[:, 0] = 0.2  # slow enough to stay legal for a while: long episodes, few resets
-    a[:, 1] *= 0.3
-    return a
+RANDOM = {"task": "random", "speed_limiter": True}
+SIZES = (1, 8, 64, 256, 1024)
 
 
-def run_env(env, n: int, acts=None) -> float:
-    env.reset(seed=0)
-    acts = actions(n) if acts is None else acts
-    t = time.perf_counter()
-    for a in acts:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-    return n / (time.perf_counter() - t)
-
-
-def run_vector(make, n_envs: int, n: int) -> float:
-    venv = gym.vector.SyncVectorEnv([make] * n_envs)
-    venv.reset(seed=0)
-    acts = actions(n)
-    t = time.perf_counter()
-    for a in acts:
-        venv.step(np.repeat(a[None], n_envs, 0))
-    rate = n * n_envs / (time.perf_counter() - t)
-    venv.close()
-    return rate
-
-
-def bare_pymunk(n: int, n_rays: int) -> float:
-    """A Pymunk space of the scene; per step: space.step, one nearest-point query, n_rays ray casts."""
-    world = World(default_scene())
-    space = world.space
+def bare_pymunk(n: int, n_rays: int = 32) -> float:
+    """Steps/s of a Pymunk space of the scene doing per step: space.step, one nearest-point query and
+    ``n_rays`` ray casts."""
+    space = World(default_scene()).space
     everything = pymunk.ShapeFilter()
     offsets = np.linspace(-math.pi, math.pi, n_rays, endpoint=False).tolist()
     x, y, h = 40.0, 20.0, 1.2
     t = time.perf_counter()
-    for i in range(n):
+    for _ in range(n):
         space.step(0.5)
         space.point_query_nearest((x, y), 1e4, everything)
         for o in offsets:
@@ -71,43 +65,204 @@ def bare_pymunk(n: int, n_rays: int) -> float:
     return n / (time.perf_counter() - t)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=5000)
-    args = ap.parse_args()
-    n = args.steps
-    bare = bare_pymunk(n, 32)
-    cart = run_env(gym.make("CartPole-v1"), n, [i % 2 for i in range(n)])
-    rows = [("bare Pymunk loop (32 rays)", bare), ("CartPole-v1", cart)]
-    for mode in ("flat", "dict"):
-        rows.append((f"Sweeper-v0 {mode}", run_env(SweeperEnv(obs_mode=mode), n)))
-    rows.append(("Sweeper-v0 flat, no shaping", run_env(SweeperEnv(shaping=0.0), n)))
-    rows.append(("Sweeper-v0 flat x4 SyncVectorEnv", run_vector(lambda: SweeperEnv(), 4, n // 4)))
-    rows.append(("Sweeper-v0 dict x4 SyncVectorEnv", run_vector(lambda: SweeperEnv(obs_mode="dict"), 4, n // 4)))
-    rows.append(("Sweeper-v0 random task (exact shaping)", run_env(SweeperEnv(task="random"), n)))
-    print(f"{'':36} {'steps/s':>10} {'us/step':>9} {'x bare':>7}")
-    for name, rate in rows:
-        print(f"{name:36} {rate:10.0f} {1e6 / rate:9.1f} {bare / rate:7.2f}")
-    env = SweeperEnv()
+def run_single(env, n: int, seed: int = 0) -> tuple[float, float]:
+    """(steps/s, mean episode length) of ``n`` uniform random steps, resetting at each episode's end."""
+    rng = np.random.default_rng(seed)
+    acts = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    env.reset(seed=seed)
+    episodes = 0
+    t = time.perf_counter()
+    for a in acts:
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+            episodes += 1
+    return n / (time.perf_counter() - t), n / max(episodes, 1)
+
+
+def run_cartpole(n: int) -> float:
+    env = gym.make("CartPole-v1")
     env.reset(seed=0)
-    pts = np.random.default_rng(1).uniform(0, 800, (5000, 2))
     t = time.perf_counter()
-    for x, y in pts:
-        env.episode.distance_to_go.at(x, y, 0)
-    shaping_us = (time.perf_counter() - t) / len(pts) * 1e6
-    step_us = 1e6 / rows[2][1]
-    print(f"reward shaping: {shaping_us:.2f} us a step = {100 * shaping_us / step_us:.1f}% of a flat step")
-    lidar = World(default_scene())
+    for i in range(n):
+        _, _, term, trunc, _ = env.step(i % 2)
+        if term or trunc:
+            env.reset()
+    return n / (time.perf_counter() - t)
+
+
+def run_vector(venv, steps: int, seed: int = 0) -> float:
+    """Sub-env steps/s of ``steps`` batched uniform random steps (after as many to warm up)."""
+    n = venv.num_envs
+    rng = np.random.default_rng(seed)
+    venv.reset(seed=seed)
+    for _ in range(max(steps // 4, 5)):
+        venv.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
     t = time.perf_counter()
-    for x, y in pts[:2000]:
-        lidar.lidar(x, y, 0.3, 32, 200.0, 2 * math.pi)
-    batched = (time.perf_counter() - t) / 2000 * 1e6
+    for _ in range(steps):
+        venv.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+    return steps * n / (time.perf_counter() - t)
+
+
+def peak_rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024
+    return math.nan
+
+
+def reset_costs(n: int = 2000) -> tuple[float, float]:
+    """(us per single-env reset, us per sub-env of a batched reset of 1024) on the random task."""
+    env = SweeperEnv(**RANDOM)
+    env.reset(seed=0)
     t = time.perf_counter()
-    for x, y in pts[:2000]:
-        lidar.lidar_pymunk(x, y, 0.3, 32, 200.0, 2 * math.pi)
-    one_by_one = (time.perf_counter() - t) / 2000 * 1e6
-    print(f"lidar, 32 rays: batched numpy {batched:.1f} us, Pymunk ray by ray {one_by_one:.1f} us")
+    for k in range(n):
+        env.reset(seed=k + 1)
+    single = (time.perf_counter() - t) / n * 1e6
+    venv = SweeperVectorEnv(1024, **RANDOM)
+    venv.reset(seed=0)
+    t = time.perf_counter()
+    for k in range(5):
+        venv.reset(seed=k + 1)
+    batched = (time.perf_counter() - t) / (5 * 1024) * 1e6
+    return single, batched
+
+
+COLD = """
+import sys, time
+import gymnasium as gym
+import sweeper_env
+t = time.perf_counter()
+env = gym.make(sys.argv[1])
+env.reset(seed=0)
+print(time.perf_counter() - t)
+"""
+
+
+def cold_start(env_id: str) -> float:
+    """Seconds of gym.make + the first reset in a fresh process with an empty optimum cache."""
+    with tempfile.TemporaryDirectory() as cache:
+        out = subprocess.run([sys.executable, "-c", COLD, env_id], env={**os.environ, "SWEEPER_ENV_CACHE": cache},
+                             capture_output=True, text=True, check=True)
+    return float(out.stdout.split()[-1])
+
+
+def lidar_us(robots: int, repeat: int) -> float:
+    """Microseconds per robot of a 32-ray lidar of ``robots`` robots at once."""
+    world = World(default_scene())
+    rng = np.random.default_rng(1)
+    x, y, h = rng.uniform(0, 800, robots), rng.uniform(0, 800, robots), rng.uniform(-math.pi, math.pi, robots)
+    outside = np.zeros(robots, bool)
+    world.lidars(x, y, h, 32, 200.0, 2 * math.pi, outside)  # compile / warm
+    t = time.perf_counter()
+    for _ in range(repeat):
+        world.lidars(x, y, h, 32, 200.0, 2 * math.pi, outside)
+    return (time.perf_counter() - t) / (repeat * robots) * 1e6
+
+
+NUMPY = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import env_speed as b
+from sweeper_env.env.vector import SweeperVectorEnv
+assert not b.kernels.AVAILABLE
+print(json.dumps({"lidar_1": b.lidar_us(1, 2000), "lidar_1024": b.lidar_us(1024, 20),
+                  "vector_256": b.run_vector(SweeperVectorEnv(256, **b.RANDOM), int(sys.argv[2]))}))
+"""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer steps (noisier figures)")
+    ap.add_argument("--plot", type=Path, help="draw steps/s against N into this PNG")
+    ap.add_argument("--json", type=Path, help="write the figures here")
+    args = ap.parse_args(argv)
+    scale = 0.2 if args.quick else 1.0
+    n = int(20000 * scale)
+    # The departures grid behind the random task's potentials fills on demand; a training run fills it in
+    # its first seconds, so fill it before timing.
+    grid = planner_for(default_scene()).departures(8.0)
+    t = time.perf_counter()
+    grid.ensure(np.arange(grid.shape[0] * grid.shape[1]))
+    fill = time.perf_counter() - t
+
+    bare = bare_pymunk(int(5000 * scale))
+    rows: list[tuple[str, float, str]] = []
+    rate, length = run_single(SweeperEnv(**RANDOM), n)
+    rows.append(("single env, random task (flat)", rate, f"episodes {length:.0f} steps"))
+    rate_dict, _ = run_single(SweeperEnv(**RANDOM, obs_mode="dict"), n)
+    rows.append(("single env, random task (dict)", rate_dict, ""))
+    fixed, fixed_length = run_single(SweeperEnv(task="O-A", speed_limiter=True), n)
+    rows.append(("single env, O-A (fixed task)", fixed, f"episodes {fixed_length:.0f} steps"))
+    rows.append(("CartPole-v1", run_cartpole(n), "reference"))
+    sync = gym.vector.SyncVectorEnv([lambda: SweeperEnv(**RANDOM)] * 8)
+    rows.append(("SyncVectorEnv x8 of single envs", run_vector(sync, max(int(n / 8), 50)), ""))
+    vector = {}
+    for size in SIZES:
+        venv = gym.make_vec("sweeper_env/SweeperRandom-v0", num_envs=size, vectorization_mode="vector_entry_point")
+        vector[size] = run_vector(venv, max(int(4 * n / size), 30))
+        venv.close()
+        rows.append((f"native vector env, N = {size}", vector[size], ""))
+    peak = peak_rss_mb()
+
+    print(f"workload: random task, speed_limiter=True, uniform random actions; numba kernels: "
+          f"{'on' if kernels.AVAILABLE else 'off'}")
+    print(f"{'':34} {'steps/s':>10} {'us/step':>9} {'x bare':>7}")
+    print(f"{'bare Pymunk loop (32 rays)':34} {bare:10.0f} {1e6 / bare:9.1f} {1.0:7.2f}")
+    for name, r, note in rows:
+        print(f"{name:34} {r:10.0f} {1e6 / r:9.1f} {r / bare:7.2f}  {note}")
+    print(f"random-task step / fixed-task step: {fixed / rate:.2f}x the time")
+    print(f"peak memory of this process (after N = 1024): {peak:.0f} MB")
+    single_reset, batched_reset = reset_costs()
+    print(f"reset, random task: single env {single_reset:.0f} us; per sub-env of a batched reset of 1024: "
+          f"{batched_reset:.0f} us")
+    print(f"departures grid fill (once per scene and process, before timing): {fill:.1f} s")
+    colds = {task.env_id: cold_start(task.env_id) for task in TASKS.values()}
+    print("cold start, gym.make + first reset, empty optimum cache: "
+          + ", ".join(f"{k.split('/')[1]} {v:.2f} s" for k, v in colds.items()))
+    lidar = {"lidar_1": lidar_us(1, 2000), "lidar_1024": lidar_us(1024, 20)}
+    env = {**os.environ, "SWEEPER_ENV_NUMBA": "0"}
+    numpy = json.loads(subprocess.run([sys.executable, "-c", NUMPY, str(Path(__file__).parent), str(max(int(4 * n / 256), 30))],
+                                      env=env, capture_output=True, text=True, check=True).stdout)
+    print(f"lidar of 32 rays, us per robot: numba {lidar['lidar_1']:.1f} (1 robot), {lidar['lidar_1024']:.2f} "
+          f"(1024 at once); numpy {numpy['lidar_1']:.1f}, {numpy['lidar_1024']:.2f}")
+    print(f"native vector env N = 256 with numpy kernels: {numpy['vector_256']:.0f} steps/s "
+          f"({numpy['vector_256'] / bare:.2f}x bare) against {vector[256]:.0f} with numba")
+    figures = {"bare": bare, "rows": {name: r for name, r, _ in rows}, "vector": vector, "peak_mb": peak,
+               "reset_us": single_reset, "batched_reset_us": batched_reset, "cold_s": colds, "lidar": lidar,
+               "numpy": numpy, "episode_steps": length, "fill_s": fill}
+    if args.json:
+        args.json.write_text(json.dumps(figures, indent=1))
+    if args.plot:
+        plot(args.plot, bare, vector, rate)
+    return 0
+
+
+def plot(file: Path, bare: float, vector: dict, single: float) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sizes = sorted(vector)
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(sizes, [vector[s] for s in sizes], "o-", color="tab:blue", label="native vector env")
+    ax.axhline(bare, color="black", lw=1, label="bare Pymunk loop")
+    ax.axhline(single, color="tab:orange", lw=1, ls="--", label="single env")
+    for k, style in ((5, ":"), (10, "-.")):
+        ax.axhline(k * bare, color="gray", lw=1, ls=style, label=f"{k}x bare")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("sub-envs N")
+    ax.set_ylabel("steps/s (all sub-envs)")
+    ax.set_title("Random task, speed limiter, uniform random actions")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    file.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(file, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

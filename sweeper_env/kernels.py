@@ -4,12 +4,16 @@ The loops do the arithmetic of the numpy versions in :mod:`sweeper_env.geometry`
 :mod:`sweeper_env.world`, which stay the reference (tests hold the two equal) and the fallback. numpy pays
 a few microseconds per call and builds (items x obstacles x edges) temporaries; a loop pays for the edges
 near each item only. Measured on this 2-core machine: a swept clearance check 128 us -> 2 us, a lidar of
-32 rays 45 us -> 1 us (``benchmarks/env_speed.py``).
+32 rays 45 us -> 1 us (``benchmarks/env_speed.py``). ``SWEEPER_ENV_NUMBA=0`` turns them off.
+
+The loops are compiled on first use and the machine code is cached on disk (numba's ``cache=True``, in
+``__pycache__`` or ``NUMBA_CACHE_DIR``), so only the first process after an install pays for it.
 """
 
 from __future__ import annotations
 
 import math
+import os
 
 
 try:
@@ -17,7 +21,8 @@ try:
 except ImportError:  # the numpy versions serve
     numba = None
 
-AVAILABLE = numba is not None
+#: Whether the compiled loops are used: numba is installed and ``SWEEPER_ENV_NUMBA`` is not ``0``.
+AVAILABLE = numba is not None and os.environ.get("SWEEPER_ENV_NUMBA", "1") != "0"
 
 
 def _lidar(x, y, dx, dy, max_range, sax, say, ssx, ssy, lox, hix, loy, hiy, is_wall, outside, dcx, dcy, dr, out):

@@ -237,6 +237,7 @@ def entry(tmp_path_factory):
     folder = tmp_path_factory.mktemp("cache")
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SWEEPER_ENV_CACHE", str(folder))
+        mp.setattr(optimum, "DISK_MIN_S", 0.0)  # O-A is quick: keep its entry on disk all the same
         scene, points, fresh, file = fresh_entry(folder)
         yield scene, points, fresh, file, file.read_bytes()
         optimum._fastest_cached.cache_clear()

@@ -217,6 +217,7 @@ def fresh_entry(folder: Path) -> tuple:
 def cache(tmp_path, monkeypatch):
     """An empty cache folder, and the O-A optimum's entry in it computed fresh."""
     monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    monkeypatch.setattr(optimum, "DISK_MIN_S", 0.0)  # O-A is quick: keep its entry on disk all the same
     yield fresh_entry(tmp_path)
     optimum._fastest_cached.cache_clear()
 
@@ -287,6 +288,7 @@ import sys, warnings
 from sweeper_env.env import optimum
 from sweeper_env.scene import default_scene
 warnings.simplefilter("error", optimum.CacheWarning)  # any damaged entry seen fails this process
+optimum.DISK_MIN_S = 0.0  # every answer goes to disk, however quick
 scene = default_scene()
 entry = dict(zip(("key", "query", "payload"), __import__("json").loads(sys.argv[1])))
 file = optimum._cache_dir() / f"fastest-{entry['key']}.json"
@@ -434,3 +436,23 @@ def test_refused_runs_leave_no_folder_and_tensorboard_is_optional(tmp_path):
         "warning: tensorboard is not installed: training without TensorBoard logs (pip install tensorboard)"]
     run = tmp_path / "runs" / "O-A-ppo-seed0"  # the first free name, not -2
     assert (run / "model.zip").exists() and not (run / "tb").exists()
+
+
+def test_only_slow_answers_go_to_disk_and_a_slow_one_says_so(tmp_path, monkeypatch, capsys):
+    """A quick answer stays in the process (no file per random episode); one still running after NOTICE_S
+    prints one line naming the query."""
+    monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    scene = default_scene()
+    optimum._fastest_cached.cache_clear()
+    monkeypatch.setattr(optimum, "DISK_MIN_S", 1e9)
+    optimum.fastest(scene, [(0, 0), (300, 300)], None)
+    assert not list(tmp_path.glob("fastest-*.json"))
+    assert "optimising" not in capsys.readouterr().err
+    optimum._fastest_cached.cache_clear()
+    monkeypatch.setattr(optimum, "DISK_MIN_S", 0.0)
+    monkeypatch.setattr(optimum, "NOTICE_S", 0.0)
+    optimum.fastest(scene, [(0, 0), (100, 700)], None)
+    assert len(list(tmp_path.glob("fastest-*.json"))) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "optimising the fastest path through [(0.0, 0.0), (100.0, 700.0)]" in err
+    optimum._fastest_cached.cache_clear()

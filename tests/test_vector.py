@@ -28,9 +28,9 @@ def policies(singles, rng):
     return tracker, act
 
 
-@pytest.mark.parametrize("task", list(TASKS))
-def test_batched_results_equal_the_single_envs(task):
-    kwargs = dict(task=task, optimal_time="fastest")
+@pytest.mark.parametrize("task,route_hint", [(t, False) for t in TASKS] + [("random", True), ("O-A-B-C-O", True)])
+def test_batched_results_equal_the_single_envs(task, route_hint):
+    kwargs = dict(task=task, optimal_time="fastest", route_hint=route_hint)
     n, seed, steps = 3, 101, 260
     venv = SweeperVectorEnv(n, **kwargs)
     singles = [SweeperEnv(**kwargs) for _ in range(n)]

@@ -31,7 +31,7 @@ sweeper_env/SweeperTour-v0:
   target_kl: 0.02
 sweeper_env/SweeperRandom-v0:
   <<: *default
-  n_timesteps: 2000000
+  n_timesteps: 1000000
   n_envs: 16
   learning_rate: 3.0e-5
   target_kl: 0.02

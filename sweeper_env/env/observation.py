@@ -134,8 +134,7 @@ def _bearing(dx, dy, heading, diagonal):
 
 
 def _route_batch(v) -> np.ndarray:
-    k = np.minimum(v.stage, v.n_targets - 1)
-    corner = np.array([ep.distance_to_go.first_corner(x, y, s) for ep, x, y, s in zip(v.episodes, v.x, v.y, k)])
+    corner = v.route_corners()
     return np.stack(_bearing(corner[:, 0] - v.x, corner[:, 1] - v.y, v.heading, v.diagonal), axis=1)
 
 

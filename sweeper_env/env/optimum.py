@@ -1,9 +1,12 @@
 """The planner's optimum for an episode's start: cached in the process and on disk.
 
-Fastest paths take from under a second (O-A) to a minute and a half (the tour) to optimise, so each answer
-is computed once per scene, start, heading and goal, and kept in ``~/.cache/sweeper_env`` (override with
-``SWEEPER_ENV_CACHE``; set it to an empty string to keep nothing on disk). The key hashes the scene's data
-and the planner's code, so a changed scene or planner never reads a stale answer.
+A fastest path takes about 10 ms to optimise (a tour about 0.2 s; a first query in a large new scene
+longer). Each answer is kept in the process; one that took at least :data:`DISK_MIN_S` to compute is also
+kept in ``~/.cache/sweeper_env`` (override with ``SWEEPER_ENV_CACHE``; set it to an empty string to keep
+nothing on disk), so the disk holds the slow answers, not one file per random episode. The key hashes the
+scene's data and the planner's code, so a changed scene or planner never reads a stale answer. An
+optimisation still running after :data:`NOTICE_S` prints one line (and logs it to the ``sweeper_env``
+logger), so a slow first reset is never silent.
 
 It is only a cache: an entry is used only if it is a regular file (never a FIFO or a link), carries its
 key, query and a checksum that match, and holds a legal path through the query's points whose recomputed
@@ -16,10 +19,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import os
 import stat
+import sys
 import tempfile
+import threading
+import time
 import warnings
 from contextlib import suppress
 from functools import lru_cache
@@ -38,6 +45,11 @@ FORMAT = 1
 MAX_ENTRY_BYTES = 1 << 20
 ENTRY_KEYS = {"format", "key", "query", "checksum", "payload"}
 PAYLOAD_KEYS = {"time", "length", "start_heading", "pieces"}
+#: An answer that took at least this long (seconds) to compute is written to the disk cache.
+DISK_MIN_S = 0.05
+#: An optimisation that runs longer than this (seconds) prints a line saying so.
+NOTICE_S = 1.0
+logger = logging.getLogger("sweeper_env")
 
 
 class CacheWarning(UserWarning):
@@ -181,17 +193,51 @@ def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
     file = folder / f"fastest-{key}.json" if folder else None
     if file is not None and (payload := _load(file, key, query, scene)) is not None:
         return payload
-    planner: Planner = planner_for(scene)
-    pts = [np.array(p) for p in points]
-    if len(pts) > 2:
-        path = planner.fastest_tour(pts, heading)
-    else:
-        path = planner.fastest(pts[0], pts[1], heading)
+    started = time.perf_counter()
+    what = f"{'tour' if len(points) > 2 else 'path'} through {[tuple(round(c, 1) for c in p) for p in points]}"
+    with _notice(f"sweeper_env: optimising the fastest {what}; it is not cached yet and takes more than "
+                 f"{NOTICE_S:g} s"):
+        planner: Planner = planner_for(scene)
+        pts = [np.array(p) for p in points]
+        if len(pts) > 2:
+            path = planner.fastest_tour(pts, heading)
+        else:
+            path = planner.fastest(pts[0], pts[1], heading)
     payload = {"time": path.duration(scene.max_speed), "length": path.length, "start_heading": path.start_heading,
                "pieces": path.to_dicts()}
-    if file is not None:
+    if file is not None and time.perf_counter() - started >= DISK_MIN_S:
         _store(file, key, query, payload)
     return payload
+
+
+class _notice:
+    """A context that prints (and logs) ``line`` once if it is still running after :data:`NOTICE_S`: from a
+    timer while it runs, or at its end if the timer thread had no turn yet."""
+
+    def __init__(self, line: str):
+        self.line = line
+        self._lock = threading.Lock()
+        self._said = False
+
+    def _say(self) -> None:
+        with self._lock:
+            if self._said:
+                return
+            self._said = True
+        print(self.line, file=sys.stderr, flush=True)
+        logger.info(self.line)
+
+    def __enter__(self) -> "_notice":
+        self._start = time.perf_counter()
+        self._timer = threading.Timer(NOTICE_S, self._say)
+        self._timer.daemon = True
+        self._timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._timer.cancel()
+        if time.perf_counter() - self._start >= NOTICE_S:
+            self._say()
 
 
 def fastest(scene: Scene, points, heading: float | None) -> dict:

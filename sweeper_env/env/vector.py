@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 
 from sweeper_env.env.episode import Episode, RobotState, episode_summary
 from sweeper_env.env.sweeper import STRAIGHT, SweeperEnv
-from sweeper_env.planner.potential import GoalPotential, bilinear_batch, fill
+from sweeper_env.planner.potential import GoalPotential, bilinear_batch, fill, first_corner_batch
 from sweeper_env.robot import integrate_batch, speed_limit
 from sweeper_env import geometry
 from sweeper_env.world import World
@@ -79,6 +79,8 @@ class SweeperVectorEnv(VectorEnv):
         # Grid values of the potentials in use, one row per distinct leg potential (the sub-envs of a fixed
         # task share theirs; a drawn goal has its own), so that every robot's corners are one gather.
         self._values = np.full((0, int(np.prod(self._departures.shape))), np.nan)
+        # and, for the route hint, where each grid point's route first touches a clearance circle
+        self._first = np.full((0, self._values.shape[1], 2), np.nan) if base.route_hint else None
         self._row_of: dict[int, int] = {}  # id(GoalPotential) -> row
         self._row_leg: list = []  # row -> GoalPotential (None when free)
         self._row_refs: list[int] = []
@@ -183,10 +185,14 @@ class SweeperVectorEnv(VectorEnv):
                 row = len(self._row_leg)
                 grow = max(len(self._row_leg), 1)
                 self._values = np.vstack([self._values, np.full((grow, self._values.shape[1]), np.nan)])
+                if self._first is not None:
+                    self._first = np.concatenate([self._first, np.full((grow, *self._first.shape[1:]), np.nan)])
                 self._row_leg += [None] * grow
                 self._row_refs += [0] * grow
                 self._free_rows += list(range(len(self._row_leg) - 1, row, -1))
             self._values[row] = leg.values
+            if self._first is not None:
+                self._first[row] = leg.first
             self._row_of[id(leg)] = row
             self._row_leg[row] = leg
         self._row_refs[row] += 1
@@ -204,8 +210,17 @@ class SweeperVectorEnv(VectorEnv):
         k = np.minimum(self.stage, self.n_targets - 1)
         everyone = np.arange(self.num_envs)
         rows = self._env_rows[everyone, k]
-        value = bilinear_batch(self._values, rows, self.x, self.y, self._departures, lambda r: self._row_leg[r])
+        value = bilinear_batch(self._values, rows, self.x, self.y, self._departures, lambda r: self._row_leg[r],
+                               self._first)
         return value + self._rest[everyone, k]
+
+    def route_corners(self) -> np.ndarray:
+        """(N, 2): where each robot's shortest route to its next target first touches a clearance circle
+        (the route hint's corner), gathered from the rows as the potentials are."""
+        k = np.minimum(self.stage, self.n_targets - 1)
+        everyone = np.arange(self.num_envs)
+        return first_corner_batch(self._values, self._first, self._env_rows[everyone, k], self.x, self.y,
+                                  self._departures, lambda r: self._row_leg[r], self.targets[everyone, k])
 
     # -- step ------------------------------------------------------------------------------------------
 

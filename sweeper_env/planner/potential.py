@@ -256,7 +256,7 @@ class GoalPotential:
         corners = np.array([i * ny + j, (i + 1) * ny + j, i * ny + j + 1, (i + 1) * ny + j + 1])
         if np.isnan(self.values[corners]).any():
             self.grid_values(self.block(i, j))
-        order = np.argsort(np.hypot(px - np.array([i, i + 1, i, i + 1]), py - np.array([j, j, j + 1, j + 1])))
+        order = np.argsort(np.hypot(px - np.array([i, i + 1, i, i + 1]), py - np.array([j, j, j + 1, j + 1])), kind="stable")
         for k in corners[order]:
             if np.isfinite(self.values[k]):
                 return self.first[k]
@@ -377,18 +377,23 @@ def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
     return np.where(finite, corners, best)
 
 
-def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,
-                   potential_of_row) -> np.ndarray:
-    """:meth:`GoalPotential.at` for N points at once, the n-th read from row ``rows[n]`` of ``matrix``
-    (where ``potential_of_row(r)`` keeps its grid values); missing corners are computed on the way."""
+def _cells(departures: Departures, x: np.ndarray, y: np.ndarray):
+    """(grid coordinates px, py, cell indices i, j, the cells' corner indices (N, 4)) of N points, the
+    corners in the order (i, j), (i+1, j), (i, j+1), (i+1, j+1), as :meth:`GoalPotential.at` takes them."""
     s = departures.spacing
     nx, ny = departures.shape
     px = np.clip((x - departures.origin[0]) / s, 0.0, nx - 1 - 1e-9)
     py = np.clip((y - departures.origin[1]) / s, 0.0, ny - 1 - 1e-9)
     i, j = px.astype(int), py.astype(int)
-    fx, fy = px - i, py - j
     k = i * ny + j
-    corners = np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
+    return px, py, i, j, np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
+
+
+def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, corners: np.ndarray,
+            potential_of_row, first: np.ndarray | None = None) -> np.ndarray:
+    """The grid values (N, 4) at ``corners``, read from row ``rows[n]`` of ``matrix``; missing ones are
+    computed (in one batch) into the potentials and copied into ``matrix`` (and ``first``, the rows' first
+    corners, when given)."""
     v = matrix[rows[:, None], corners]
     missing = np.flatnonzero(np.isnan(v).any(axis=1))
     if len(missing):
@@ -401,11 +406,40 @@ def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.nd
         fill(pots, blocks)
         for potential, block, row in zip(pots, blocks, owners):
             matrix[row, block] = potential.values[block]
+            if first is not None:
+                first[row, block] = potential.first[block]
         v[missing] = matrix[rows[missing][:, None], corners[missing]]
+    return v
+
+
+def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,
+                   potential_of_row, first: np.ndarray | None = None) -> np.ndarray:
+    """:meth:`GoalPotential.at` for N points at once, the n-th read from row ``rows[n]`` of ``matrix``
+    (where ``potential_of_row(r)`` keeps its grid values); missing corners are computed on the way."""
+    px, py, i, j, corners = _cells(departures, x, y)
+    fx, fy = px - i, py - j
+    v = _gather(matrix, rows, i, j, corners, potential_of_row, first)
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
-        v[bad] = _fill_margin(v[bad], s)
+        v[bad] = _fill_margin(v[bad], departures.spacing)
     return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
+
+
+def first_corner_batch(matrix: np.ndarray, first: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
+                       departures: Departures, potential_of_row, goals: np.ndarray) -> np.ndarray:
+    """:meth:`GoalPotential.first_corner` for N points at once (``first[r]`` holds row r's first corners
+    beside its values in ``matrix``): the first corner of the nearest legal grid point of each point's
+    cell, or the point's goal (``goals``, N x 2) where none is legal."""
+    px, py, i, j, corners = _cells(departures, x, y)
+    v = _gather(matrix, rows, i, j, corners, potential_of_row, first)
+    gap = np.hypot(px[:, None] - (i[:, None] + np.array([0, 1, 0, 1])), py[:, None] - (j[:, None] + np.array([0, 0, 1, 1])))
+    order = np.argsort(gap, axis=1, kind="stable")  # as np.argsort of the four in first_corner
+    legal = np.isfinite(np.take_along_axis(v, order, axis=1))
+    pick = np.take_along_axis(corners, order, axis=1)[np.arange(len(x)), np.argmax(legal, axis=1)]
+    out = first[rows, pick]
+    none = ~legal.any(axis=1)
+    out[none] = goals[none]
+    return out
 
 
 class TourPotential:
