@@ -91,14 +91,15 @@ def run_episodes(agent: Agent, env, episodes: int, seed: int = 0, queries: list[
     return infos, trajectories
 
 
-def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+def wilson(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
     """95 % Wilson score interval of a success rate (sound at 0 % and 100 %, unlike the normal one)."""
     if n == 0:
         return math.nan, math.nan
     p = successes / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # exactly 0 below no success and 1 above all successes (rounding leaves 1 - 1e-16)
+    return (0.0 if successes == 0 else max(0.0, centre - half)), (1.0 if successes == n else min(1.0, centre + half))
 
 
 def mean_ci(values) -> tuple[float, float, float]:

@@ -133,11 +133,15 @@ class World:
 
     def lidar(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float,
               outside: bool = False) -> np.ndarray:
-        """Ranges (n_rays,) to the first obstacle or wall along each ray, all rays at once (numpy).
+        """Ranges (n_rays,) to the first obstacle or wall along each ray, all rays at once (the compiled
+        kernel of :meth:`lidars` when numba is there, else numpy).
 
         ``outside=True`` promises (x, y) is outside every obstacle: a ray then enters a convex polygon
         through an edge that faces it first, so edges facing away are skipped (about half of them).
         """
+        if kernels.AVAILABLE:
+            return self.lidars(np.array([float(x)]), np.array([float(y)]), np.array([float(heading_rad)]), n_rays,
+                               max_range, fov_rad, np.array([bool(outside)]))[0]
         angles = heading_rad + ray_offsets(n_rays, fov_rad)
         dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
         # rays p + t (dx, dy) against segments a + s d, by 2-D cross products; parallel pairs never hit

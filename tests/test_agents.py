@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from agents.tracker import Tracker, run_episode
@@ -72,3 +73,26 @@ def test_pretrained_models_evaluate_without_training(tmp_path):
     run("-m", "agents.evaluate", "--agent", "ppo", "--task", task, "--pretrained", "--episodes", "1", "--json", str(out_json))
     data = json.loads(out_json.read_text())
     assert data["agent"] == "ppo" and data["episodes"] == 1 and 0.0 <= data["success_rate"] <= 1.0
+
+
+def test_replanning_tracker_recovers_from_where_it_was_pushed():
+    """With ``replan``, a robot pushed off the path gets a new fastest path from its own pose and heading
+    (an expert for DAgger's off-path states) and still reaches the goal legally."""
+    env = SweeperEnv(task="random", start_heading="random", speed_limiter=True)
+    tracker = Tracker(replan=1.0)
+    for seed in range(3):
+        obs, _ = env.reset(seed=seed)
+        first = tracker.reset(env)
+        # a hard turn at half speed against the path's first turn: off the path, still legal this early
+        turn = -np.sign(getattr(first.pieces[0], "sweep", -1.0))
+        for _ in range(4):
+            obs, _, term, trunc, info = env.step(np.array([0.0, turn]))
+            assert not (term or trunc), info["cause"]
+        x, y, h = env.pose
+        obs, _, term, trunc, info = env.step(tracker.act(obs, env))
+        assert tracker.path is not first
+        assert np.allclose(tracker.path.start, (x, y), atol=1e-6)
+        assert abs((tracker.path.start_heading - h + np.pi) % (2 * np.pi) - np.pi) < 1e-6
+        while not (term or trunc):
+            obs, _, term, trunc, info = env.step(tracker.act(obs, env))
+        assert info["cause"] == "goal" and info["min_clearance"] >= 10.0

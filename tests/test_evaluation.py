@@ -1,0 +1,97 @@
+"""The evaluation protocol: --queries runs exactly the listed episodes, each judged against its own exact
+optimum; --task overrides a model's stored task; the 95 % intervals are the textbook ones."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from agents.evaluate import mean_ci, summarize, wilson
+from agents.suites import SUITES, load
+from sweeper_env.planner import Planner
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def evaluate(*args: str) -> subprocess.CompletedProcess:
+    done = subprocess.run([sys.executable, "-m", "agents.evaluate", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done
+
+
+def test_queries_run_exactly_the_listed_episodes(tmp_path):
+    queries = load(SUITES / "random-200.json")[:3]
+    file = tmp_path / "q.json"
+    file.write_text(json.dumps(queries))
+    out = tmp_path / "e.json"
+    evaluate("--agent", "tracker", "--queries", str(file), "--json", str(out))
+    data = json.loads(out.read_text())
+    assert data["task"] == "random" and data["episodes"] == 3 and len(data["per_episode"]) == 3
+    planner = Planner()
+    for q, episode in zip(queries, data["per_episode"]):
+        # each episode's yardstick is the fastest path for its own start, heading and goal
+        best = planner.fastest(np.array(q["start"]), np.array(q["goal"]), q["heading"]).duration(5.0)
+        assert episode["optimal_time"] == pytest.approx(best, rel=1e-6)
+        assert episode["time_ratio"] == pytest.approx(episode["path_time"] / best, rel=1e-6)
+
+
+def test_malformed_query_files_are_refused_by_name(tmp_path):
+    for text, expected in (('[{"start": [1, 2]}]', "goal"), ("{}", "list"), ("not json", "JSON")):
+        file = tmp_path / "bad.json"
+        file.write_text(text)
+        done = subprocess.run([sys.executable, "-m", "agents.evaluate", "--agent", "tracker", "--queries", str(file)],
+                              cwd=ROOT, capture_output=True, text=True)
+        assert done.returncode == 2 and expected in done.stderr, done.stderr
+
+
+def test_task_overrides_the_models_stored_task(tmp_path):
+    model = ROOT / "agents" / "pretrained" / "O-B.zip"
+    stored = json.loads(model.with_suffix(".json").read_text())
+    assert stored["env_kwargs"]["task"] == "O-B"
+    out = tmp_path / "e.json"
+    done = evaluate("--agent", "ppo", "--model", str(model), "--task", "O-A", "--episodes", "1", "--json", str(out))
+    assert "trained on O-B; evaluating it on O-A" in done.stderr
+    data = json.loads(out.read_text())
+    assert data["task"] == "O-A"
+    episode = data["per_episode"][0]
+    if episode["cause"] == "goal":  # judged against O-A's optimum, not O-B's
+        planner = Planner()
+        best = planner.fastest(planner.scene.point("O"), planner.scene.point("A")).duration(5.0)
+        assert episode["optimal_time"] == pytest.approx(best, rel=1e-3)
+    else:
+        assert math.isnan(episode["optimal_time"])  # a failure has no optimum to report
+
+
+@pytest.mark.parametrize("k,n", [(0, 10), (3, 10), (10, 10), (97, 200), (1, 1)])
+def test_wilson_interval_matches_scipy(k, n):
+    lo, hi = wilson(k, n)
+    ref = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    assert lo == pytest.approx(ref.low, abs=1e-9) and hi == pytest.approx(ref.high, abs=1e-9)
+    assert 0.0 <= lo <= k / n <= hi <= 1.0
+
+
+def test_mean_interval_is_students_t():
+    rng = np.random.default_rng(0)
+    v = rng.normal(1.02, 0.01, 25)
+    mean, lo, hi = mean_ci(list(v) + [math.nan])  # NaN (a failed episode's ratio) is left out
+    ref = stats.t.interval(0.95, len(v) - 1, loc=v.mean(), scale=stats.sem(v))
+    assert mean == pytest.approx(v.mean()) and (lo, hi) == pytest.approx(ref, abs=1e-12)
+    assert all(math.isnan(x) for x in mean_ci([]))
+    assert mean_ci([1.5]) == (1.5, 1.5, 1.5)
+
+
+def test_summary_counts_causes_with_intervals():
+    infos = [{"is_success": c == "goal", "cause": c, "time_ratio": 1.0 + 0.01 * i if c == "goal" else math.nan,
+              "length_ratio": 1.0, "path_time": 10.0, "path_length": 50.0, "optimal_time": 10.0, "optimal_length": 50.0,
+              "min_clearance": 10.5} for i, c in enumerate(["goal"] * 7 + ["collision"] * 2 + ["time_limit"])]
+    s = summarize(infos, "random", "tracker")
+    assert s["success_rate"] == 0.7 and s["collisions"] == 2 and s["timeouts"] == 1 and s["rollovers"] == 0
+    lo, hi = wilson(2, 10)
+    assert s["collisions_ci95"] == pytest.approx([10 * lo, 10 * hi])
+    assert s["time_ratio_p90"] == pytest.approx(np.percentile([1.0 + 0.01 * i for i in range(7)], 90))
