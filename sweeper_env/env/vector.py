@@ -379,15 +379,16 @@ def _inside(start: np.ndarray, heading: np.ndarray, curvature: np.ndarray, lengt
     line = curvature == 0.0
     cos_h, sin_h = np.cos(heading), np.sin(heading)
     ok &= ~line | inside(start[:, 0] + length * cos_h, start[:, 1] + length * sin_h)
-    with np.errstate(divide="ignore"):
+    # straight motions give infinite radii (and NaN centres) below; np.where takes their rows from ``ok``
+    with np.errstate(divide="ignore", invalid="ignore"):
         r = 1.0 / np.abs(curvature)
-    d = np.where(curvature > 0, 1.0, -1.0)
-    cx, cy = start[:, 0] + d * r * -sin_h, start[:, 1] + d * r * cos_h
-    a0 = heading - d * math.pi / 2
-    sweep = d * length / np.where(line, 1.0, r)
-    a1 = a0 + sweep
-    arc_ok = inside(cx + r * np.cos(a0), cy + r * np.sin(a0)) & inside(cx + r * np.cos(a1), cy + r * np.sin(a1))
-    for k, (ex, ey) in enumerate(((1, 0), (0, 1), (-1, 0), (0, -1))):
-        covered = ((k * math.pi / 2 - a0) * d) % (2 * math.pi) <= np.abs(sweep)
-        arc_ok &= ~covered | inside(cx + ex * r, cy + ey * r)
+        d = np.where(curvature > 0, 1.0, -1.0)
+        cx, cy = start[:, 0] + d * r * -sin_h, start[:, 1] + d * r * cos_h
+        a0 = heading - d * math.pi / 2
+        sweep = d * length / np.where(line, 1.0, r)
+        a1 = a0 + sweep
+        arc_ok = inside(cx + r * np.cos(a0), cy + r * np.sin(a0)) & inside(cx + r * np.cos(a1), cy + r * np.sin(a1))
+        for k, (ex, ey) in enumerate(((1, 0), (0, 1), (-1, 0), (0, -1))):
+            covered = ((k * math.pi / 2 - a0) * d) % (2 * math.pi) <= np.abs(sweep)
+            arc_ok &= ~covered | inside(cx + ex * r, cy + ey * r)
     return np.where(line, ok, arc_ok)

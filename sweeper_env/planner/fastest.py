@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 
 from sweeper_env import geometry
 from sweeper_env.planner.path import Arc, Line, Path
@@ -38,6 +37,8 @@ def _solve(chain: RouteModel, x0: np.ndarray, extra: list, scale: np.ndarray, ma
         cons.append({"type": "ineq", "fun": lambda y, c=c: c.value(y * scale),
                      "jac": lambda y, c=c: c.gradient(y * scale) * scale})
     bounds = [(None if lo is None else lo / s, None if hi is None else hi / s) for (lo, hi), s in zip(chain.bounds, scale)]
+    from scipy.optimize import minimize  # here: importing scipy.optimize costs an env's cold start 0.6 s
+
     res = minimize(fun, x0 / scale, jac=True, method="SLSQP", bounds=bounds, constraints=cons,
                    options={"maxiter": maxiter, "ftol": 1e-9})
     return res.x * scale
