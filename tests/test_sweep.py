@@ -12,8 +12,9 @@ import pytest
 from agents.sweep import seed_list, task_list, train_command
 
 REPO = Path(__file__).resolve().parent.parent
-SHORT = ["--timesteps", "512", "--n-envs", "2", "--no-imitation", "--eval-episodes", "1", "--no-tracker",
-         "--eval-freq", "100000", "--checkpoint-freq", "100000"]
+# Two rollouts of 2 envs x 512 steps, so that the run ends at exactly 2,048 steps (PPO stops on a rollout boundary).
+SHORT = ["--timesteps", "2048", "--n-envs", "2", "--hyperparams", "n_steps:512", "--no-imitation",
+         "--eval-episodes", "1", "--no-tracker", "--eval-freq", "100000", "--checkpoint-freq", "100000"]
 
 
 def test_seed_and_task_lists():
@@ -48,7 +49,7 @@ def test_two_trial_sweep_on_local_ray(tmp_path):
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     for seed in (0, 1):
         run = json.loads((tmp_path / f"O-A-ppo-seed{seed}" / "evaluation.json").read_text())
-        assert run["seed"] == seed and run["timesteps"] == 512
+        assert run["seed"] == seed and run["timesteps"] == 2048
         assert (tmp_path / f"O-A-ppo-seed{seed}" / "model.zip").exists()
     assert "| O-A | ppo | 2 |" in done.stdout
     assert "2 of 2 trials done" in done.stderr
