@@ -445,6 +445,7 @@ def test_only_slow_answers_go_to_disk_and_a_slow_one_says_so(tmp_path, monkeypat
     scene = default_scene()
     optimum._fastest_cached.cache_clear()
     monkeypatch.setattr(optimum, "DISK_MIN_S", 1e9)
+    monkeypatch.setattr(optimum, "NOTICE_S", 1e9)  # an answer under the notice time, however loaded the machine
     optimum.fastest(scene, [(0, 0), (300, 300)], None)
     assert not list(tmp_path.glob("fastest-*.json"))
     assert "optimising" not in capsys.readouterr().err
@@ -455,4 +456,7 @@ def test_only_slow_answers_go_to_disk_and_a_slow_one_says_so(tmp_path, monkeypat
     assert len(list(tmp_path.glob("fastest-*.json"))) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "optimising the fastest path through [(0.0, 0.0), (100.0, 700.0)]" in err
+    optimum._fastest_cached.cache_clear()
+    optimum.fastest(scene, [(0, 0), (100, 700)], 0.5)
+    assert "optimising the fastest path through [(0.0, 0.0), (100.0, 700.0)] from heading 0.500 rad" in capsys.readouterr().err
     optimum._fastest_cached.cache_clear()

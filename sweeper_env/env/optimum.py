@@ -195,6 +195,7 @@ def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
         return payload
     started = time.perf_counter()
     what = f"{'tour' if len(points) > 2 else 'path'} through {[tuple(round(c, 1) for c in p) for p in points]}"
+    what += "" if heading is None else f" from heading {heading:.3f} rad"
     with _notice(f"sweeper_env: optimising the fastest {what}; it is not cached yet and takes more than "
                  f"{NOTICE_S:g} s"):
         planner: Planner = planner_for(scene)
