@@ -312,6 +312,8 @@ def main(argv=None) -> int:
             return 2
         for line in differ:
             warn(f"resuming with other settings (--allow-mismatch): {line}")
+        if stored and "imitation_wall_s" in stored:
+            config["imitation_wall_s"] = stored["imitation_wall_s"]
         if differ:
             config["previous"] = stored
     elif (out / "model.zip").exists() or found:
@@ -378,18 +380,22 @@ def main(argv=None) -> int:
         if imitation.get("episodes", 0) > 0 and not args.no_imitation:
             from agents.imitation import clone
 
+            began = time.perf_counter()
             clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
+            config["imitation_wall_s"] = time.perf_counter() - began
     out.mkdir(parents=True, exist_ok=True)
     atomic(out / "config.json", lambda f: Path(f).write_text(json.dumps(config, indent=1, default=repr)))
 
+    earlier = 0.0  # learning seconds of the sessions before this one (from the curve's last kept point)
     if args.resume:
         trim_curve(out, model.num_timesteps)
+        earlier = float((curve(out) or [{}])[-1].get("wall_s", 0.0))
     stop = SignalStop()
     callbacks = [
         CheckpointCallback(save_freq=max(args.checkpoint_freq // n_envs, 1), save_path=str(ckpt_dir),
                            save_vecnormalize=True),
         QueryEvalCallback(lambda: gym.make(env_id, **args.env_kwargs), args.eval_freq, out, args.algo, args.task,
-                          **curve_episodes(task, env_kwargs)),
+                          wall_offset=earlier, **curve_episodes(task, env_kwargs)),
         ConvertCallback(lambda _locals, _globals: stop.signum is None),  # False ends learn() cleanly
     ]
     first_step, remaining = model.num_timesteps, total - model.num_timesteps
@@ -401,6 +407,7 @@ def main(argv=None) -> int:
     else:
         print(f"nothing to train: the run is at step {model.num_timesteps}, --timesteps is {total}")
     wall = time.perf_counter() - start
+    total_wall = earlier + wall
     saved = save_state(model, out, ckpt_dir)
     if stop.signum is not None:
         name = signal.Signals(stop.signum).name
@@ -425,12 +432,13 @@ def main(argv=None) -> int:
         rows.append(tsum)
         runs["tracker"] = ttrajs
     result = {"task": args.task, "algo": args.algo, "seed": args.seed, "timesteps": int(model.num_timesteps),
-              "wall_time_s": wall, "model": str(chosen), "evaluations": rows}
+              "wall_time_s": total_wall, "imitation_wall_s": config.get("imitation_wall_s"), "model": str(chosen),
+              "evaluations": rows}
     (out / "evaluation.json").write_text(json.dumps(result, indent=1))
     ev.plot_trajectories(out / "trajectories.png", optimum_info, runs, f"{args.task}: {args.algo} vs tracker vs optimum")
     learning_curve(out, out / "learning_curve.png")
     trained = model.num_timesteps - first_step
-    print(f"\n{args.task}: {model.num_timesteps} steps in {wall:.0f} s (this session: {trained / max(wall, 1e-9):.0f} steps/s "
+    print(f"\n{args.task}: {model.num_timesteps} steps in {total_wall:.0f} s of learning (this session: {trained / max(wall, 1e-9):.0f} steps/s "
           f"with {n_envs} envs); run directory {out}")
     print(f"planner optimum: time {summary['optimal_time_mean']:.2f} s, length {summary['optimal_length_mean']:.2f}")
     print(ev.format_rows(rows))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -25,7 +26,8 @@ class QueryEvalCallback(BaseCallback):
     """Every ``eval_freq`` environment steps, run the policy on the fixed episodes and record the figures."""
 
     def __init__(self, make_env: Callable, eval_freq: int, out_dir: Path, kind: str, task: str,
-                 episodes: int = 5, seed: int = 0, queries: list[dict] | None = None, start_heading=None):
+                 episodes: int = 5, seed: int = 0, queries: list[dict] | None = None, start_heading=None,
+                 wall_offset: float = 0.0):
         super().__init__(verbose=0)
         self.make_env, self.eval_freq, self.out_dir = make_env, int(eval_freq), Path(out_dir)
         self.kind, self.task, self.seed, self.queries = kind, task, seed, queries
@@ -33,8 +35,11 @@ class QueryEvalCallback(BaseCallback):
         self.curve_file = self.out_dir / "eval" / "curve.json"
         self._next = None
         self.best = None
+        self.wall_offset = float(wall_offset)  # learning seconds of earlier sessions of a resumed run
+        self._t0 = time.perf_counter()
 
     def _on_training_start(self) -> None:
+        self._t0 = time.perf_counter()
         points = curve(self.out_dir)
         self.best = max((_rank(p) for p in points), default=None)
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
@@ -54,7 +59,8 @@ class QueryEvalCallback(BaseCallback):
         s = summarize(infos, self.task, self.kind)
         point = {"timesteps": int(self.num_timesteps), "success_rate": s["success_rate"],
                  "time_ratio_mean": s["time_ratio_mean"], "length_ratio_mean": s["length_ratio_mean"],
-                 "collisions": s["collisions"], "rollovers": s["rollovers"], "timeouts": s["timeouts"]}
+                 "collisions": s["collisions"], "rollovers": s["rollovers"], "timeouts": s["timeouts"],
+                 "wall_s": self.wall_offset + time.perf_counter() - self._t0}
         points = curve(self.out_dir) + [point]
         self.curve_file.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.curve_file.with_name(f".curve-{os.getpid()}.json")

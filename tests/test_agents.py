@@ -49,6 +49,12 @@ def test_train_smoke_and_resume(tmp_path):
     assert second["timesteps"] >= 4096
     steps = sorted(int(p.name.split("_")[2]) for p in (d / "checkpoints").glob("rl_model_*_steps.zip"))
     assert steps[-1] >= 4096 and 2048 in steps
+    # wall times add up over sessions: the resumed curve goes on from the first session's clock, and the
+    # evaluation counts both sessions' learning (and keeps the first session's imitation time)
+    walls = [p["wall_s"] for p in json.loads((d / "eval" / "curve.json").read_text())]
+    assert len(walls) >= 4 and walls == sorted(walls) and walls[-1] <= second["wall_time_s"]
+    assert first["wall_time_s"] < second["wall_time_s"]
+    assert first["imitation_wall_s"] > 0 and second["imitation_wall_s"] == first["imitation_wall_s"]
 
 
 def test_evaluate_cli_json(tmp_path):
