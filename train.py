@@ -423,12 +423,14 @@ def main(argv=None) -> int:
     rows, runs = [], {}
     eval_kwargs = {k: v for k, v in env_kwargs.items() if k != "task"}
     task_name = args.task if not task.random else "random"
-    summary, trajs, optimum_info = ev.evaluate(args.algo, task_name, args.eval_episodes, chosen, "default", args.seed,
+    # the run's own start heading: a run trained on random headings is judged on random headings
+    heading = "default" if env_kwargs.get("start_heading") is None else env_kwargs["start_heading"]
+    summary, trajs, optimum_info = ev.evaluate(args.algo, task_name, args.eval_episodes, chosen, heading, args.seed,
                                                eval_kwargs)
     rows.append(summary)
     runs[args.algo] = trajs
     if not args.no_tracker:
-        tsum, ttrajs, _ = ev.evaluate("tracker", task_name, 1, None, "default", args.seed, eval_kwargs)
+        tsum, ttrajs, _ = ev.evaluate("tracker", task_name, 1, None, heading, args.seed, eval_kwargs)
         rows.append(tsum)
         runs["tracker"] = ttrajs
     result = {"task": args.task, "algo": args.algo, "seed": args.seed, "timesteps": int(model.num_timesteps),

@@ -142,9 +142,13 @@ def summarize(infos: list[dict], task: str, agent: str) -> dict:
 
 def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
              env_kwargs: dict | None = None, queries: list[dict] | None = None) -> tuple[dict, list[np.ndarray], object]:
-    """Run the episodes; returns (summary dict, trajectories, (scene, optimum pieces) for the plot)."""
+    """Run the episodes; returns (summary dict, trajectories, (scene, optimum pieces) for the plot).
+
+    ``start_heading`` ("default": the task's own, "random", or radians) decides the start heading; a
+    ``start_heading`` among ``env_kwargs`` (a model's stored training option) gives way to it."""
     heading = None if start_heading == "default" else start_heading
-    env = make_env(task, heading, **(env_kwargs or {}))
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k != "start_heading"}
+    env = make_env(task, heading, **kwargs)
     infos, trajectories = run_episodes(make_agent(agent, model), env, episodes, seed, queries)
     base = env.unwrapped
     best = (base.scene, base.optimum["pieces"])
@@ -200,7 +204,8 @@ def main(argv=None) -> int:
     ap.add_argument("--queries", type=FilePath, help="run exactly these episodes: a JSON list of "
                     '{"start": [x, y], "heading": rad, "goal": [x, y]} (e.g. agents/suites/random-200.json)')
     ap.add_argument("--start-heading", default="default", choices=["default", "random"],
-                    help="the fastest path's heading (default) or a seeded random legal heading per episode")
+                    help="the task's own start heading (default; for the fixed tasks the fastest path's) or a seeded "
+                    "random legal heading per episode, whatever heading the model was trained with")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the summary here")
     ap.add_argument("--plot", help="draw the trajectories over the analytic path (PNG)")

@@ -95,3 +95,18 @@ def test_summary_counts_causes_with_intervals():
     lo, hi = wilson(2, 10)
     assert s["collisions_ci95"] == pytest.approx([10 * lo, 10 * hi])
     assert s["time_ratio_p90"] == pytest.approx(np.percentile([1.0 + 0.01 * i for i in range(7)], 90))
+
+
+def test_the_asked_start_heading_overrides_a_stored_one():
+    """A model trained with start_heading="random" among its env options is evaluated on the heading asked for:
+    "default" is the task's own (for O-A the heading-free fastest path's), "random" draws one per episode."""
+    from agents.evaluate import evaluate as run_evaluation
+
+    stored = {"start_heading": "random", "speed_limiter": True}
+    planner = Planner()
+    best = planner.fastest(planner.scene.point("O"), planner.scene.point("A")).duration(5.0)
+    default, _, _ = run_evaluation("tracker", "O-A", 1, None, "default", 0, stored)
+    assert default["per_episode"][0]["optimal_time"] == pytest.approx(best, rel=1e-6)
+    drawn, _, _ = run_evaluation("tracker", "O-A", 3, None, "random", 0, stored)
+    optima = [e["optimal_time"] for e in drawn["per_episode"]]
+    assert all(t > best + 1e-3 for t in optima) and len(set(optima)) == 3
