@@ -66,11 +66,20 @@ def run_env_kwargs(model: FilePath) -> dict:
 
 
 def make_env(task: str, start_heading=None, **kwargs):
+    """The env of ``Sweeper-v0`` with these options. A ``max_episode_steps`` among them (the registered ids'
+    own) goes to the env as well as to the TimeLimit, as a registered id passes it: ``gym.make`` would take
+    it for its TimeLimit alone, and its truncation would then end an episode without the env's summary."""
+    import dataclasses
+
     import gymnasium as gym
 
     import sweeper_env  # noqa: F401  (registers the environments)
 
-    return gym.make("sweeper_env/Sweeper-v0", task=task, start_heading=start_heading, **kwargs)
+    spec = gym.spec("sweeper_env/Sweeper-v0")
+    steps = kwargs.pop("max_episode_steps", None)
+    if steps is not None:
+        spec = dataclasses.replace(spec, max_episode_steps=steps, kwargs={**spec.kwargs, "max_episode_steps": steps})
+    return gym.make(spec, task=task, start_heading=start_heading, **kwargs)
 
 
 def run_episodes(agent: Agent, env, episodes: int, seed: int = 0, queries: list[dict] | None = None):

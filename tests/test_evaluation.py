@@ -110,3 +110,16 @@ def test_the_asked_start_heading_overrides_a_stored_one():
     drawn, _, _ = run_evaluation("tracker", "O-A", 3, None, "random", 0, stored)
     optima = [e["optimal_time"] for e in drawn["per_episode"]]
     assert all(t > best + 1e-3 for t in optima) and len(set(optima)) == 3
+
+
+def test_a_stored_step_limit_ends_episodes_with_the_envs_summary():
+    """A model's stored max_episode_steps (the registered ids carry one) reaches the env, so a truncation
+    there ends the episode with its summary (cause, clearance) instead of a bare TimeLimit step."""
+    from agents.evaluate import evaluate as run_evaluation, make_env
+
+    env = make_env("O-A", None, max_episode_steps=7)
+    assert env.unwrapped.max_episode_steps == 7 and env.spec.max_episode_steps == 7
+    env.close()
+    summary, trajectories, _ = run_evaluation("tracker", "O-A", 1, None, "default", 0, {"max_episode_steps": 7})
+    assert summary["timeouts"] == 1 and summary["per_episode"][0]["cause"] == "time_limit"
+    assert len(trajectories[0]) == 8 and summary["min_clearance"] >= 10  # start + 7 steps; the summary's clearance
