@@ -240,6 +240,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="override hyper-parameters, e.g. learning_rate:3e-4 n_envs:4")
     ap.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, metavar="KEY:VALUE",
                     help="override the registered id's env options, e.g. shaping:0.5")
+    ap.add_argument("--imitation", nargs="+", action=StoreDict, default={}, metavar="KEY:VALUE",
+                    help="override agents/train.yml's imitation settings, e.g. episodes:100 replan:1.0")
     ap.add_argument("--eval-episodes", type=_count(1), default=50, help="episodes of the final evaluation")
     ap.add_argument("--eval-freq", type=_count(1), default=20000, help="steps between periodic evaluations")
     ap.add_argument("--checkpoint-freq", type=_count(1), default=20000, help="steps between checkpoints")
@@ -285,9 +287,10 @@ def main(argv=None) -> int:
     noise_type, noise_std = params.get("noise_type"), float(params.get("noise_std", 0.1))
     algo_kwargs = {k: v for k, v in params.items() if k not in ZOO_KEYS}
     env_kwargs = {**gym.spec(env_id).kwargs, **args.env_kwargs}
-    imitation = train_settings(env_id).get("imitation", {}) or {}
+    imitation = {**(train_settings(env_id).get("imitation", {}) or {}), **args.imitation}
     config = {"task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
-              "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()}}
+              "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()},
+              "imitation": {} if args.no_imitation else imitation}
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
     if args.out is None and not args.resume:
         # like the RL Zoo: a default run folder that is taken gets the next free number
@@ -312,8 +315,9 @@ def main(argv=None) -> int:
             return 2
         for line in differ:
             warn(f"resuming with other settings (--allow-mismatch): {line}")
-        if stored and "imitation_wall_s" in stored:
-            config["imitation_wall_s"] = stored["imitation_wall_s"]
+        for key in ("imitation", "imitation_wall_s"):  # what the first session cloned with, and how long it took
+            if stored and key in stored:
+                config[key] = stored[key]
         if differ:
             config["previous"] = stored
     elif (out / "model.zip").exists() or found:
@@ -326,6 +330,12 @@ def main(argv=None) -> int:
     unknown = sorted(set(algo_kwargs) - set(inspect.signature(algo.__init__).parameters))
     if unknown:
         print(f"error: --hyperparams/{conf_file.name}: {args.algo} takes no {unknown}", file=sys.stderr)
+        return 2
+    from agents.imitation import clone
+
+    settable = set(inspect.signature(clone).parameters) - {"model", "make_env", "seed", "log"}
+    if unknown := sorted(set(imitation) - settable):
+        print(f"error: --imitation/train.yml: imitation takes no {unknown}; it takes {sorted(settable)}", file=sys.stderr)
         return 2
     try:
         gym.make(env_id, **args.env_kwargs).close()
@@ -378,8 +388,6 @@ def main(argv=None) -> int:
             print(f"error: --hyperparams/{conf_file.name}: {args.algo} refuses them: {exc}", file=sys.stderr)
             return 2
         if imitation.get("episodes", 0) > 0 and not args.no_imitation:
-            from agents.imitation import clone
-
             began = time.perf_counter()
             clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
             config["imitation_wall_s"] = time.perf_counter() - began

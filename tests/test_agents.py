@@ -32,8 +32,11 @@ def run(*args, timeout=900):
 def test_train_smoke_and_resume(tmp_path):
     common = ["train.py", "--task", "O-A", "--n-envs", "2", "--out", str(tmp_path / "run"), "--eval-episodes", "1",
               "--eval-freq", "1024", "--checkpoint-freq", "1024", "--no-progress", "--no-tracker"]
-    run(*common, "--timesteps", "2048")
+    cloned = run(*common, "--timesteps", "2048", "--imitation", "episodes:3", "dagger_rounds:1", "dagger_episodes:1")
     d = tmp_path / "run"
+    # --imitation overrides agents/train.yml's settings, and the run records what it used
+    assert json.loads((d / "config.json").read_text())["imitation"]["episodes"] == 3
+    assert "DAgger round 1:" in cloned.stdout and "DAgger round 2" not in cloned.stdout
     for name in ("model.zip", "vecnormalize.pkl", "evaluation.json", "trajectories.png", "learning_curve.png", "config.json"):
         assert (d / name).exists(), name
     assert any((d / "tb").iterdir())
@@ -55,6 +58,7 @@ def test_train_smoke_and_resume(tmp_path):
     assert len(walls) >= 4 and walls == sorted(walls) and walls[-1] <= second["wall_time_s"]
     assert first["wall_time_s"] < second["wall_time_s"]
     assert first["imitation_wall_s"] > 0 and second["imitation_wall_s"] == first["imitation_wall_s"]
+    assert json.loads((d / "config.json").read_text())["imitation"]["episodes"] == 3  # kept through the resume
 
 
 def test_evaluate_cli_json(tmp_path):

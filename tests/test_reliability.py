@@ -422,7 +422,7 @@ def test_resume_refuses_other_settings(tmp_path):
 
 
 def test_refused_runs_leave_no_folder_and_tensorboard_is_optional(tmp_path):
-    for bad in (["--env-kwargs", "shaping:nan"], ["--hyperparams", "learning_rat:0.1"]):
+    for bad in (["--env-kwargs", "shaping:nan"], ["--hyperparams", "learning_rat:0.1"], ["--imitation", "episode:3"]):
         code, _, err = finish(train("--timesteps", "1024", *bad, cwd=tmp_path))
         assert code == 2 and bad[0] in err
         assert not (tmp_path / "runs").exists()  # nothing to shift the next default run's number
