@@ -160,15 +160,18 @@ class World:
         t[~((t >= 0) & (s >= 0) & (s <= 1))] = np.inf  # NaN (parallel) compares False: no hit
         best = np.minimum(t.min(axis=1, initial=np.inf), float(max_range))
         if len(self.disc_r):
-            ox = self.disc_c[:, 0] - x
-            oy = self.disc_c[:, 1] - y
-            proj = dx * ox + dy * oy
-            disc = proj * proj - (ox * ox + oy * oy - self.disc_r * self.disc_r)
-            root = np.sqrt(np.maximum(disc, 0.0))
-            near_t = np.where(proj - root >= 0, proj - root, proj + root)
-            near_t[(disc < 0) | (near_t < 0)] = np.inf
-            best = np.minimum(best, near_t.min(axis=1))
+            best = np.minimum(best, self._disc_hits(dx, dy, self.disc_c[:, 0] - x, self.disc_c[:, 1] - y))
         return best
+
+    def _disc_hits(self, dx, dy, ox, oy) -> np.ndarray:
+        """Distance along each ray (dx, dy) to the first disc it meets (inf if none), discs on the last axis
+        with their centres at (ox, oy) from the ray's origin; the arrays broadcast against each other."""
+        proj = dx * ox + dy * oy
+        disc = proj * proj - (ox * ox + oy * oy - self.disc_r * self.disc_r)
+        root = np.sqrt(np.maximum(disc, 0.0))
+        near_t = np.where(proj - root >= 0, proj - root, proj + root)
+        near_t[(disc < 0) | (near_t < 0)] = np.inf
+        return near_t.min(axis=-1)
 
     def lidars(self, x: np.ndarray, y: np.ndarray, heading_rad: np.ndarray, n_rays: int, max_range: float,
                fov_rad: float, outside: np.ndarray) -> np.ndarray:
@@ -206,12 +209,7 @@ class World:
         if len(self.disc_r):
             ox = self.disc_c[None, None, :, 0] - x[:, None, None]
             oy = self.disc_c[None, None, :, 1] - y[:, None, None]
-            proj = dx[..., None] * ox + dy[..., None] * oy
-            disc = proj * proj - (ox * ox + oy * oy - self.disc_r * self.disc_r)
-            root = np.sqrt(np.maximum(disc, 0.0))
-            near_t = np.where(proj - root >= 0, proj - root, proj + root)
-            near_t[(disc < 0) | (near_t < 0)] = np.inf
-            out = np.minimum(out, near_t.min(axis=2))
+            out = np.minimum(out, self._disc_hits(dx[..., None], dy[..., None], ox, oy))
         return out
 
     def lidar_pymunk(self, x: float, y: float, heading_rad: float, n_rays: int, max_range: float, fov_rad: float) -> np.ndarray:
