@@ -4,6 +4,8 @@
     python train.py --algo sac --task O-B --timesteps 500000 --seed 1 --out runs/O-B-sac-1
     python train.py --hyperparams learning_rate:3e-4 n_envs:4 --env-kwargs shaping:0.5
     python train.py --out runs/O-B-1 --resume         # continue a killed run from its last checkpoint
+    python train.py --task O-A-B-C-O --trained-agent agents/pretrained/O-A-B-C-O.zip --env-kwargs start_heading:random
+                                                      # fine-tune a trained model on another setting
 
 Hyper-parameters are read in RL Baselines3 Zoo's format (one section per registered environment id, in
 ``agents/hyperparams/ALGO.yml``); train.py's own settings (the behaviour-cloning warm start) come from
@@ -74,11 +76,18 @@ def load_hyperparams(env_id: str, file: Path) -> dict:
     data = yaml.safe_load(file.read_text()) or {}
     if env_id not in data:
         raise ValueError(f"{file} has no section {env_id!r}; it has {sorted(data)}")
-    params = dict(data[env_id])
-    if isinstance(params.get("policy_kwargs"), str):
-        params["policy_kwargs"] = eval(params["policy_kwargs"], {"dict": dict})  # the RL Zoo's convention
-    if isinstance(params.get("normalize"), str):
-        params["normalize"] = eval(params["normalize"], {"dict": dict})
+    return zoo_values(dict(data[env_id]))
+
+
+def zoo_values(params: dict) -> dict:
+    """``policy_kwargs`` and ``normalize`` written as ``dict(...)`` strings, evaluated as the Zoo does (from
+    the file or from ``--hyperparams``); a string that is not such an expression is a ValueError naming it."""
+    for key in ("policy_kwargs", "normalize"):
+        if isinstance(params.get(key), str):
+            try:
+                params[key] = eval(params[key], {"__builtins__": {}, "dict": dict})  # the RL Zoo's convention
+            except Exception as exc:  # any error of the expression means the setting is unusable
+                raise ValueError(f"{key}: {params[key]!r} is not a dict(...) expression ({exc})") from None
     return params
 
 
@@ -121,6 +130,28 @@ def atomic(target: Path, write: Callable[[str], object]) -> None:
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     write(str(tmp))
     os.replace(tmp, target)
+
+
+def load_trained(algo, file: Path, venv, seed: int, tb_dir: str | None, algo_kwargs: dict):
+    """A trained model to go on from, on ``venv``, with this run's hyper-parameters and seed and its step count
+    at 0 (the RL Zoo's --trained-agent). The network is the model's own: of ``policy_kwargs`` only
+    ``log_std_init`` applies, and it resets a Gaussian policy's spread (a trained model's may be too wide
+    for fine-tuning where a little noise collides).
+
+    Raises ValueError where the model's observation or action space is not the env's.
+    """
+    import torch
+
+    kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
+    model = algo.load(str(file), env=venv, device="cpu", tensorboard_log=tb_dir, seed=seed, verbose=0, **kwargs)
+    model.num_timesteps = 0  # a new run: its steps, curve and checkpoints count from here
+    log_std = (algo_kwargs.get("policy_kwargs") or {}).get("log_std_init")
+    if log_std is not None:
+        if not hasattr(model.policy, "log_std"):
+            raise ValueError(f"policy_kwargs log_std_init: the {type(model.policy).__name__} of {file} has no log_std")
+        with torch.no_grad():
+            model.policy.log_std.fill_(float(log_std))
+    return model
 
 
 def zip_ok(file: Path) -> bool:
@@ -233,6 +264,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--seed", type=_count(0, 2**32 - 1), default=0)
     ap.add_argument("--out", help="run directory (default: runs/TASK-ALGO-seedSEED, numbered on if taken)")
     ap.add_argument("--resume", action="store_true", help="continue from the run directory's last checkpoint")
+    ap.add_argument("-i", "--trained-agent", type=Path, metavar="MODEL",
+                    help="start from this trained model (a .zip of the same algorithm and spaces) instead of a new "
+                         "policy and its imitation warm start, as the RL Zoo's --trained-agent")
     ap.add_argument("--allow-mismatch", action="store_true",
                     help="with --resume: continue even if the command line's settings differ from the run's")
     ap.add_argument("--conf-file", type=Path, help="Zoo-format hyper-parameters (default: agents/hyperparams/ALGO.yml)")
@@ -256,6 +290,13 @@ def main(argv=None) -> int:
     if args.allow_mismatch and not args.resume:
         print("error: --allow-mismatch goes with --resume", file=sys.stderr)
         return 2
+    if args.trained_agent is not None:
+        if args.resume:
+            print("error: --trained-agent starts a new run; --resume continues one from its own checkpoint", file=sys.stderr)
+            return 2
+        if not zip_ok(args.trained_agent):
+            print(f"error: --trained-agent {args.trained_agent}: not a readable model .zip", file=sys.stderr)
+            return 2
     import gymnasium as gym
     import torch
     from stable_baselines3.common.callbacks import CheckpointCallback, ConvertCallback
@@ -267,7 +308,7 @@ def main(argv=None) -> int:
 
     import sweeper_env  # noqa: F401  (registers the environments)
     from agents import evaluate as ev
-    from agents.base import sb3_class
+    from agents.base import normalizer_file, sb3_class
     from agents.callbacks import QueryEvalCallback, curve
     from agents.plots import learning_curve
 
@@ -276,9 +317,14 @@ def main(argv=None) -> int:
     env_id = task.env_id
     conf_file = args.conf_file or AGENTS_DIR / "hyperparams" / f"{args.algo}.yml"
     try:
-        params = {**load_hyperparams(env_id, conf_file), **args.hyperparams}
+        params = load_hyperparams(env_id, conf_file)
     except (OSError, ValueError, yaml.YAMLError) as exc:
         print(f"error: --conf-file {conf_file}: {' '.join(str(exc).split())}", file=sys.stderr)  # one line
+        return 2
+    try:
+        params = zoo_values({**params, **args.hyperparams})
+    except ValueError as exc:
+        print(f"error: --hyperparams: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     total = args.timesteps if args.timesteps is not None else int(params.get("n_timesteps"))
     n_envs = args.n_envs if args.n_envs is not None else int(params.get("n_envs", 1))
@@ -290,7 +336,9 @@ def main(argv=None) -> int:
     imitation = {**(train_settings(env_id).get("imitation", {}) or {}), **args.imitation}
     config = {"task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
               "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()},
-              "imitation": {} if args.no_imitation else imitation}
+              "imitation": {} if args.no_imitation or args.trained_agent else imitation}
+    if args.trained_agent is not None:
+        config["trained_agent"] = str(args.trained_agent)
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
     if args.out is None and not args.resume:
         # like the RL Zoo: a default run folder that is taken gets the next free number
@@ -315,7 +363,7 @@ def main(argv=None) -> int:
             return 2
         for line in differ:
             warn(f"resuming with other settings (--allow-mismatch): {line}")
-        for key in ("imitation", "imitation_wall_s"):  # what the first session cloned with, and how long it took
+        for key in ("imitation", "imitation_wall_s", "trained_agent"):  # how the first session started, and its cost
             if stored and key in stored:
                 config[key] = stored[key]
         if differ:
@@ -379,15 +427,24 @@ def main(argv=None) -> int:
         print(f"resuming {out} from step {model.num_timesteps}")
     else:
         if normalize:
-            venv = VecNormalize(venv, gamma=gamma, **(normalize if isinstance(normalize, dict) else {}))
+            beside = normalizer_file(args.trained_agent) if args.trained_agent is not None else None
+            if beside is not None:  # the trained model's reward statistics go on, as in the RL Zoo
+                venv = VecNormalize.load(str(beside), venv)
+                venv.training, venv.gamma = True, gamma
+            else:
+                venv = VecNormalize(venv, gamma=gamma, **(normalize if isinstance(normalize, dict) else {}))
         if noise_type == "normal":
             algo_kwargs["action_noise"] = NormalActionNoise(np.zeros(2), noise_std * np.ones(2))
         try:
-            model = algo(policy, venv, seed=args.seed, device="cpu", tensorboard_log=tb_dir, verbose=0, **algo_kwargs)
-        except (TypeError, ValueError, AssertionError) as exc:  # SB3 checks its arguments with asserts too
-            print(f"error: --hyperparams/{conf_file.name}: {args.algo} refuses them: {exc}", file=sys.stderr)
+            if args.trained_agent is not None:
+                model = load_trained(algo, args.trained_agent, venv, args.seed, tb_dir, algo_kwargs)
+            else:
+                model = algo(policy, venv, seed=args.seed, device="cpu", tensorboard_log=tb_dir, verbose=0, **algo_kwargs)
+        except (TypeError, ValueError, AssertionError, KeyError) as exc:  # SB3 checks its arguments with asserts too
+            source = f"--trained-agent {args.trained_agent}" if args.trained_agent is not None else f"--hyperparams/{conf_file.name}"
+            print(f"error: {source}: {args.algo} refuses it: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
-        if imitation.get("episodes", 0) > 0 and not args.no_imitation:
+        if imitation.get("episodes", 0) > 0 and not args.no_imitation and args.trained_agent is None:
             began = time.perf_counter()
             clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
             config["imitation_wall_s"] = time.perf_counter() - began

@@ -61,6 +61,43 @@ def test_train_smoke_and_resume(tmp_path):
     assert json.loads((d / "config.json").read_text())["imitation"]["episodes"] == 3  # kept through the resume
 
 
+def test_train_goes_on_from_a_trained_agent(tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    common = ["train.py", "--task", "O-A", "--n-envs", "2", "--eval-episodes", "1", "--eval-freq", "1024",
+              "--checkpoint-freq", "1024", "--no-progress", "--no-tracker", "--timesteps", "1024"]
+    first, second = tmp_path / "first", tmp_path / "second"
+    # policy_kwargs from the command line is read as the Zoo reads it: a dict(...) expression
+    run(*common, "--no-imitation", "--hyperparams", "policy_kwargs:dict(net_arch=[16, 16])", "--out", str(first))
+    trained = PPO.load(first / "model.zip", device="cpu").policy.state_dict()
+    assert trained["mlp_extractor.policy_net.0.weight"].shape[0] == 16
+    # learning rate 0 keeps the weights as they start: they are the trained model's, not a new seed's policy;
+    # the net stays the model's own, and log_std_init resets the spread
+    run(*common, "--seed", "1", "--hyperparams", "learning_rate:0.0", "policy_kwargs:dict(net_arch=[64, 64], log_std_init=-3.0)",
+        "--trained-agent", str(first / "model.zip"), "--out", str(second))
+    tuned = PPO.load(second / "model.zip", device="cpu").policy.state_dict()
+    assert trained.keys() == tuned.keys()
+    assert all(torch.equal(trained[k], tuned[k]) for k in trained if k != "log_std")
+    assert torch.equal(tuned["log_std"], torch.full((2,), -3.0)) and not torch.equal(trained["log_std"], tuned["log_std"])
+    config = json.loads((second / "config.json").read_text())
+    assert config["trained_agent"] == str(first / "model.zip") and config["imitation"] == {}
+    # the new run counts its own steps: its evaluation is at 1024 (the trained model had 1024 already)
+    assert json.loads((second / "evaluation.json").read_text())["timesteps"] == 1024
+    # a model of other spaces (the generalist sees the route hint) is refused by name, leaving no run behind
+    bad = subprocess.run([sys.executable, *common, "--trained-agent", str(ROOT / "agents/pretrained/random.zip"),
+                          "--out", str(tmp_path / "bad")], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "--trained-agent" in bad.stderr and "spaces do not match" in bad.stderr
+    assert not (tmp_path / "bad").exists()
+    malformed = subprocess.run([sys.executable, *common, "--hyperparams", "policy_kwargs:dict(net_arch=[16",
+                                "--out", str(tmp_path / "bad")], cwd=ROOT, capture_output=True, text=True)
+    assert malformed.returncode == 2 and "--hyperparams: policy_kwargs" in malformed.stderr
+    for extra in (["--resume", "--out", str(second)], ["--out", str(tmp_path / "none")]):
+        refused = subprocess.run([sys.executable, *common, "--trained-agent", str(tmp_path / "missing.zip"), *extra],
+                                 cwd=ROOT, capture_output=True, text=True)
+        assert refused.returncode == 2 and "--trained-agent" in refused.stderr
+
+
 def test_evaluate_cli_json(tmp_path):
     out_json = tmp_path / "e.json"
     run("-m", "agents.evaluate", "--agent", "tracker", "--task", "O-A", "--episodes", "2", "--json", str(out_json),
