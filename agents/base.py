@@ -44,10 +44,12 @@ class SB3Agent(Agent):
 
 
 def normalizer_file(model: Path) -> Path | None:
-    """The ``vecnormalize.pkl`` saved with ``model``: beside it (train.py's run folder) or in the folder of
-    an RL Zoo run's settings."""
+    """The ``vecnormalize.pkl`` saved with ``model``: beside it (train.py's run folder), the one of the same
+    step beside a checkpoint ``rl_model_N_steps.zip``, or in the folder of an RL Zoo run's settings."""
     model = Path(model)
-    found = [model.parent / "vecnormalize.pkl", *sorted(model.parent.glob("*/vecnormalize.pkl"))]
+    step = model.name.removeprefix("rl_model_").removesuffix("_steps.zip")
+    same_step = [model.parent / f"rl_model_vecnormalize_{step}_steps.pkl"] if step.isdigit() else []
+    found = [*same_step, model.parent / "vecnormalize.pkl", *sorted(model.parent.glob("*/vecnormalize.pkl"))]
     return next((f for f in found if f.exists()), None)
 
 

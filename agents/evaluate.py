@@ -26,10 +26,11 @@ CAUSES = ("collision", "rollover", "time_limit", "out_of_bounds")
 
 
 def run_config(model: FilePath) -> dict:
-    """What a model was trained with: its run's config.json, ``<model>.json`` beside it (shipped ones), or an
-    RL Zoo run's ``ENV/args.yml`` (its env id's registered options with the run's ``--env-kwargs``)."""
+    """What a model was trained with: its run's config.json (beside it, or above a train.py checkpoint in the
+    run's ``checkpoints/``), ``<model>.json`` beside it (shipped ones), or an RL Zoo run's ``ENV/args.yml``
+    (its env id's registered options with the run's ``--env-kwargs``)."""
     model = FilePath(model)
-    for cfg in (model.with_suffix(".json"), model.parent / "config.json"):
+    for cfg in (model.with_suffix(".json"), model.parent / "config.json", model.parent.parent / "config.json"):
         if cfg.exists():
             return dict(json.loads(cfg.read_text()))
     zoo = sorted(model.parent.glob("*/args.yml"))

@@ -52,6 +52,15 @@ def test_train_smoke_and_resume(tmp_path):
     assert second["timesteps"] >= 4096
     steps = sorted(int(p.name.split("_")[2]) for p in (d / "checkpoints").glob("rl_model_*_steps.zip"))
     assert steps[-1] >= 4096 and 2048 in steps
+    # a checkpoint evaluates with its run's env options (the speed limiter, here) and its own step's statistics
+    from agents.base import normalizer_file
+    from agents.evaluate import run_env_kwargs
+
+    ckpt = d / "checkpoints" / "rl_model_2048_steps.zip"
+    assert run_env_kwargs(ckpt) == {k: v for k, v in json.loads((d / "config.json").read_text())["env_kwargs"].items()
+                                    if k != "task"}
+    assert run_env_kwargs(ckpt)["speed_limiter"] is True
+    assert normalizer_file(ckpt) == d / "checkpoints" / "rl_model_vecnormalize_2048_steps.pkl"
     # wall times add up over sessions: the resumed curve goes on from the first session's clock, and the
     # evaluation counts both sessions' learning (and keeps the first session's imitation time)
     walls = [p["wall_s"] for p in json.loads((d / "eval" / "curve.json").read_text())]
