@@ -227,6 +227,35 @@ def test_out_of_range_actions_are_clipped():
     assert np.array_equal(ra[0], rb[0]) and ra[1] == rb[1]
 
 
+def test_near_penalty_charges_the_band_beyond_the_clearance():
+    from shapely.geometry import LineString, Point
+
+    # a straight run past a disc: the closest approach is 10.4 from it, inside a 1.0 band beyond the clearance
+    scene = scene_from_dict({"bounds": [0, 0, 200, 120], "obstacles": [
+        {"type": "circle", "center": [100, 60], "radius": 40}], "points": {"O": [20, 9.6], "A": [180, 9.6]}})
+    kwargs = dict(scene=scene, optimal_time="shortest", start_heading=0.0, near_penalty=2.0, near_margin=1.0)
+    env, plain = SweeperEnv(**kwargs), SweeperEnv(**{**kwargs, "near_penalty": 0.0})
+    env.reset(options={"start": (20, 9.6), "heading": 0.0, "goal": (180, 9.6)})
+    plain.reset(options={"start": (20, 9.6), "heading": 0.0, "goal": (180, 9.6)})
+    charged = []
+    for _ in range(50):  # 2.5 a step, from x = 20 to 145
+        x0 = env.state.x
+        _, r, term, _, info = env.step(np.array([1.0, 0.0]))
+        _, r0, *_ = plain.step(np.array([1.0, 0.0]))
+        # the swept clearance of the step, from shapely: distance from the disc's centre to the segment, less 40
+        c = LineString([(x0, 9.6), (env.state.x, 9.6)]).distance(Point(100, 60)) - 40
+        expected = -2.0 * env.dt * min(max(1 - (c - 10) / 1.0, 0), 1)
+        assert info["reward_terms"]["near"] == pytest.approx(expected, abs=1e-9)
+        assert r - r0 == pytest.approx(expected, abs=1e-9)  # the only difference the option makes
+        charged.append(expected < 0)
+        assert not term
+    assert any(charged) and not all(charged)  # charged near the disc only
+    with pytest.raises(ValueError, match="near_margin"):
+        SweeperEnv(near_margin=0.0)
+    with pytest.raises(ValueError, match="near_penalty"):
+        SweeperEnv(near_penalty=-1.0)
+
+
 def test_cost_mode_keeps_the_episode_running():
     env = SweeperEnv(terminate_on_violation=False, **FAST)
     env.reset(options={"start": (100.0, 260.0), "heading": 0.0})

@@ -63,6 +63,8 @@ class SweeperEnv(gym.Env):
     | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
+    | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off) |
+    | `near_margin` | `1.0` | width of that band beyond the clearance; the cost falls linearly to 0 across it |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
     | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids pass their TimeLimit's count) |
@@ -101,7 +103,9 @@ class SweeperEnv(gym.Env):
     Minimum time: ``-elapsed`` each step (to the exact moment the goal is reached in the last one), plus
     ``shaping * (d(s) - d(s')) / 5`` with ``d`` the planner's shortest distance-to-go (potential-based, Ng et
     al. 1999, with d = 0 at the goal), and ``-penalty`` when a collision, rollover or leaving the square
-    ends the episode. The default penalty exceeds the time limit, so every success returns more than every
+    ends the episode. With ``near_penalty`` > 0, a step whose swept clearance c comes within ``near_margin``
+    of the limit also costs ``near_penalty * elapsed * (1 - (c - 10) / near_margin)``: a dense signal to keep
+    a berth that sparse collisions do not give. The default penalty exceeds the time limit, so every success returns more than every
     failure. Each term of each step is in ``info["reward_terms"]``.
 
     ## Starting State
@@ -141,6 +145,8 @@ class SweeperEnv(gym.Env):
         start_heading: float | str | None = None,
         shaping: float = 1.0,
         penalty: float | None = None,
+        near_penalty: float = 0.0,
+        near_margin: float = 1.0,
         field_spacing: float = 8.0,
         optimal_time: str = "fastest",
         max_episode_steps: int | None = None,
@@ -154,6 +160,8 @@ class SweeperEnv(gym.Env):
             _require_number(name, value, positive=True)
         _require_number("time_limit_factor", time_limit_factor, minimum=1.0)
         _require_number("shaping", shaping)
+        _require_number("near_penalty", near_penalty, minimum=0.0)
+        _require_number("near_margin", near_margin, positive=True)
         _require_number("lidar_fov_deg", lidar_fov_deg, positive=True)
         if lidar_fov_deg > 360:
             raise ValueError(f"lidar_fov_deg must be in (0, 360], got {lidar_fov_deg!r}")
@@ -189,6 +197,7 @@ class SweeperEnv(gym.Env):
         self.start_heading = ("random" if self.task.random else None) if start_heading is None else start_heading
         self.shaping = float(shaping)
         self.penalty = None if penalty is None else float(penalty)
+        self.near_penalty, self.near_margin = float(near_penalty), float(near_margin)
         self.field_spacing = float(field_spacing)
         self.optimal_time_kind = optimal_time
         # the registered ids pass their TimeLimit's step count here too, so the env truncates at that same
@@ -474,9 +483,16 @@ class SweeperEnv(gym.Env):
             if not math.isfinite(potential):  # inside a margin there is no path: never reward that
                 potential = self._potential + motion.moved
         terms = {"time": -motion.elapsed, "shaping": self.shaping * (self._potential - potential) / self.v0,
-                 "penalty": 0.0}
+                 "near": -self.near_cost(motion.clearance, motion.elapsed), "penalty": 0.0}
         self._potential = potential
         return terms
+
+    def near_cost(self, clearance, elapsed):
+        """``near_penalty`` x time x how deep a step's swept clearance reaches into the ``near_margin`` band
+        (scalars or arrays; 0 with ``near_penalty`` 0 or an infinite clearance)."""
+        depth = np.clip(1.0 - (np.asarray(clearance, float) - self.scene.clearance) / self.near_margin, 0.0, 1.0)
+        cost = self.near_penalty * np.asarray(elapsed, float) * depth
+        return float(cost) if np.ndim(cost) == 0 else cost
 
     def _termination(self, motion: Motion, reached_goal: bool) -> tuple[bool, bool, str | None]:
         """(terminated, truncated, cause); cause None while the episode goes on."""

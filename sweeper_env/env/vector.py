@@ -285,11 +285,12 @@ class SweeperVectorEnv(VectorEnv):
         terminated = failed | (goal & ~failed)
         truncated = m & ~terminated & ((self.time >= self.time_limit - 1e-9) | (self.steps >= self.max_episode_steps))
         penalty = np.where(failed, -self.penalty, 0.0)
-        rewards = np.where(m, -elapsed + shaping + penalty, 0.0)
+        near = -self.base.near_cost(clearance, elapsed)
+        rewards = np.where(m, -elapsed + shaping + near + penalty, 0.0)
         infos = {
             "elapsed_time": self.time.copy(), "distance": self.distance.copy(), "clearance": self.here.copy(),
             "speed": speed, "speed_limit": limit, "speed_limited": limited, "cost": cost, "stage": self.stage.copy(),
-            "reward_terms": {"time": -elapsed, "shaping": shaping, "penalty": penalty},
+            "reward_terms": {"time": -elapsed, "shaping": shaping, "near": near, "penalty": penalty},
         }
         for key in STEP_INFO + ("reward_terms",):
             infos[f"_{key}"] = m.copy()
