@@ -63,7 +63,7 @@ class SweeperEnv(gym.Env):
     | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
-    | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off) |
+    | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off; `info["reward_terms"]["near"]`) |
     | `near_margin` | `1.0` | width of that band beyond the clearance; the cost falls linearly to 0 across it |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
