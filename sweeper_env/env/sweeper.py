@@ -103,10 +103,11 @@ class SweeperEnv(gym.Env):
     Minimum time: ``-elapsed`` each step (to the exact moment the goal is reached in the last one), plus
     ``shaping * (d(s) - d(s')) / 5`` with ``d`` the planner's shortest distance-to-go (potential-based, Ng et
     al. 1999, with d = 0 at the goal), and ``-penalty`` when a collision, rollover or leaving the square
-    ends the episode. With ``near_penalty`` > 0, a step whose swept clearance c comes within ``near_margin``
-    of the limit also costs ``near_penalty * elapsed * (1 - (c - 10) / near_margin)``: a dense signal to keep
-    a berth that sparse collisions do not give. The default penalty exceeds the time limit, so every success returns more than every
-    failure. Each term of each step is in ``info["reward_terms"]``.
+    ends the episode. The default penalty exceeds the time limit, so every success returns more than every
+    failure. With ``near_penalty`` > 0 (off by default), a step whose swept clearance c comes within
+    ``near_margin`` of the limit also costs ``near_penalty * elapsed * (1 - (c - 10) / near_margin)``: a dense
+    signal to keep a berth, which sparse collisions do not give (and which that ordering leaves out). Each
+    term of each step is in ``info["reward_terms"]``.
 
     ## Starting State
 
