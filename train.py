@@ -334,9 +334,10 @@ def main(argv=None) -> int:
     algo_kwargs = {k: v for k, v in params.items() if k not in ZOO_KEYS}
     env_kwargs = {**gym.spec(env_id).kwargs, **args.env_kwargs}
     imitation = {**(train_settings(env_id).get("imitation", {}) or {}), **args.imitation}
+    cloned_with = {} if args.no_imitation or args.trained_agent else imitation  # what this run clones with
     config = {"task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
               "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()},
-              "imitation": {} if args.no_imitation or args.trained_agent else imitation}
+              "imitation": cloned_with}
     if args.trained_agent is not None:
         config["trained_agent"] = str(args.trained_agent)
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
@@ -444,7 +445,7 @@ def main(argv=None) -> int:
             source = f"--trained-agent {args.trained_agent}" if args.trained_agent is not None else f"--hyperparams/{conf_file.name}"
             print(f"error: {source}: {args.algo} refuses it: {' '.join(str(exc).split())}", file=sys.stderr)
             return 2
-        if imitation.get("episodes", 0) > 0 and not args.no_imitation and args.trained_agent is None:
+        if cloned_with.get("episodes", 0) > 0:
             began = time.perf_counter()
             clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
             config["imitation_wall_s"] = time.perf_counter() - began

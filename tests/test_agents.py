@@ -89,6 +89,11 @@ def test_train_goes_on_from_a_trained_agent(tmp_path):
     assert trained.keys() == tuned.keys()
     assert all(torch.equal(trained[k], tuned[k]) for k in trained if k != "log_std")
     assert torch.equal(tuned["log_std"], torch.full((2,), -3.0)) and not torch.equal(trained["log_std"], tuned["log_std"])
+    # the reward statistics saved beside the trained model go on (the RL Zoo's rule): twice the samples
+    import pickle
+
+    counts = [pickle.loads((d / "vecnormalize.pkl").read_bytes()).ret_rms.count for d in (first, second)]
+    assert counts[1] == pytest.approx(2 * counts[0], abs=1e-3)
     config = json.loads((second / "config.json").read_text())
     assert config["trained_agent"] == str(first / "model.zip") and config["imitation"] == {}
     # the new run counts its own steps: its evaluation is at 1024 (the trained model had 1024 already)

@@ -491,6 +491,8 @@ class SweeperEnv(gym.Env):
     def near_cost(self, clearance, elapsed):
         """``near_penalty`` x time x how deep a step's swept clearance reaches into the ``near_margin`` band
         (scalars or arrays; 0 with ``near_penalty`` 0 or an infinite clearance)."""
+        if self.near_penalty == 0.0:  # the default: nothing to compute on every step
+            return 0.0 if np.ndim(elapsed) == 0 else np.zeros(np.shape(elapsed))
         depth = np.clip(1.0 - (np.asarray(clearance, float) - self.scene.clearance) / self.near_margin, 0.0, 1.0)
         cost = self.near_penalty * np.asarray(elapsed, float) * depth
         return float(cost) if np.ndim(cost) == 0 else cost
