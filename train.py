@@ -96,9 +96,9 @@ def train_settings(env_id: str, file: Path = AGENTS_DIR / "train.yml") -> dict:
     return dict(data.get(env_id, {}))
 
 
-def curve_episodes(task, env_kwargs: dict) -> dict:
+def curve_episodes(task, env_kwargs: dict, count: int = 5) -> dict:
     """The fixed episodes of the learning curve: a suite of drawn queries for the random task (not the
-    test suite), else the default start and four seeded random start headings."""
+    test suite), else the default start and ``count - 1`` seeded random start headings."""
     if task.random:
         from agents.suites import SUITES, load
 
@@ -106,7 +106,7 @@ def curve_episodes(task, env_kwargs: dict) -> dict:
     from sweeper_env.env import SweeperEnv
 
     drawer = SweeperEnv(**{**env_kwargs, "start_heading": "random"})
-    return {"queries": [{}] + [{"heading": drawer.draw_episode(seed=10_000 + k)[1]} for k in range(4)]}
+    return {"queries": [{}] + [{"heading": drawer.draw_episode(seed=10_000 + k)[1]} for k in range(count - 1)]}
 
 
 def warn(message: str) -> None:
@@ -132,18 +132,68 @@ def atomic(target: Path, write: Callable[[str], object]) -> None:
     os.replace(tmp, target)
 
 
+def widens(file: Path, space) -> int:
+    """How many observation entries ``space`` (a flat Box) appends to those the model in ``file`` was trained
+    on, its first entries being the model's own, bounds and all (as an optional part such as the route hint
+    adds its entries last); 0 when the spaces are the same or do not compare so."""
+    import numpy as np
+    from gymnasium import spaces
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    saved = load_from_zip_file(str(file), device="cpu", load_data=True)[0].get("observation_space")
+    if not (isinstance(saved, spaces.Box) and isinstance(space, spaces.Box) and saved.shape != space.shape
+            and len(saved.shape) == len(space.shape) == 1 and saved.shape[0] < space.shape[0]):
+        return 0
+    n = saved.shape[0]
+    same = np.array_equal(saved.low, space.low[:n]) and np.array_equal(saved.high, space.high[:n])
+    return space.shape[0] - n if same else 0
+
+
+def widened(algo, file: Path, venv, extra: int, seed: int, tb_dir: str | None, kwargs: dict):
+    """A new model of ``algo`` on ``venv``, whose observations append ``extra`` entries to the trained model's:
+    its weights, with zero weights from the new entries, so the policy and value start as the model's own."""
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    old = algo.load(str(file), device="cpu")
+    if not isinstance(old.policy, ActorCriticPolicy):
+        raise ValueError(f"{file}: observations with {extra} more entries than the model's can only be added to an "
+                         f"actor-critic policy (PPO, A2C), not to {type(old.policy).__name__}")
+    model = algo(old.policy_class, venv, seed=seed, device="cpu", tensorboard_log=tb_dir, verbose=0,
+                 policy_kwargs=dict(old.policy_kwargs), **kwargs)
+    target, n = model.policy.state_dict(), old.observation_space.shape[0]
+    for key, value in old.policy.state_dict().items():
+        t = target[key]
+        if t.shape == value.shape:
+            t.copy_(value)
+        elif t.ndim == 2 and t.shape == (value.shape[0], n + extra) and value.shape[1] == n:
+            t.zero_()
+            t[:, :n] = value  # a first layer: the new entries start with no weight
+        else:
+            raise ValueError(f"{file}: {key} has shape {tuple(value.shape)}, the widened policy's {tuple(t.shape)}")
+    with torch.no_grad():
+        model.policy.load_state_dict(target)
+    return model
+
+
 def load_trained(algo, file: Path, venv, seed: int, tb_dir: str | None, algo_kwargs: dict):
     """A trained model to go on from, on ``venv``, with this run's hyper-parameters and seed and its step count
     at 0 (the RL Zoo's --trained-agent). The network is the model's own: of ``policy_kwargs`` only
     ``log_std_init`` applies, and it resets a Gaussian policy's spread (a trained model's may be too wide
-    for fine-tuning where a little noise collides).
+    for fine-tuning where a little noise collides). Where the env's observations append entries to the
+    model's (an actor-critic policy trained without the route hint, say), the new entries get zero weights
+    (:func:`widened`): the run starts from the model's behaviour and learns to use them.
 
-    Raises ValueError where the model's observation or action space is not the env's.
+    Raises ValueError where the model's observation or action space is not the env's otherwise.
     """
     import torch
 
     kwargs = {k: v for k, v in algo_kwargs.items() if k != "policy_kwargs"}
-    model = algo.load(str(file), env=venv, device="cpu", tensorboard_log=tb_dir, seed=seed, verbose=0, **kwargs)
+    extra = widens(file, venv.observation_space)
+    if extra:
+        model = widened(algo, file, venv, extra, seed, tb_dir, kwargs)
+    else:
+        model = algo.load(str(file), env=venv, device="cpu", tensorboard_log=tb_dir, seed=seed, verbose=0, **kwargs)
     model.num_timesteps = 0  # a new run: its steps, curve and checkpoints count from here
     log_std = (algo_kwargs.get("policy_kwargs") or {}).get("log_std_init")
     if log_std is not None:
@@ -152,6 +202,20 @@ def load_trained(algo, file: Path, venv, seed: int, tb_dir: str | None, algo_kwa
         with torch.no_grad():
             model.policy.log_std.fill_(float(log_std))
     return model
+
+
+def carried_normalizer(file: Path, norm):
+    """``norm`` (this run's VecNormalize) with the return statistics of the one pickled in ``file``, whose
+    observations were fewer; refused where it normalised them (its statistics do not fit these)."""
+    import pickle
+
+    with open(file, "rb") as f:
+        saved = pickle.load(f)
+    if saved.norm_obs:
+        raise ValueError(f"{file} normalises observations of shape {saved.obs_rms.mean.shape}; the env's are "
+                         f"{norm.observation_space.shape}")
+    norm.ret_rms = saved.ret_rms
+    return norm
 
 
 def zip_ok(file: Path) -> bool:
@@ -278,6 +342,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="override agents/train.yml's imitation settings, e.g. episodes:100 replan:1.0")
     ap.add_argument("--eval-episodes", type=_count(1), default=50, help="episodes of the final evaluation")
     ap.add_argument("--eval-freq", type=_count(1), default=20000, help="steps between periodic evaluations")
+    ap.add_argument("--curve-episodes", type=_count(1), default=5,
+                    help="episodes of each periodic evaluation on a fixed-start task: the default start and N-1 "
+                         "seeded random start headings (the random task uses its 30-query training suite)")
     ap.add_argument("--checkpoint-freq", type=_count(1), default=20000, help="steps between checkpoints")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-tracker", action="store_true", help="leave the tracker out of the final table")
@@ -429,7 +496,13 @@ def main(argv=None) -> int:
     else:
         if normalize:
             beside = normalizer_file(args.trained_agent) if args.trained_agent is not None else None
-            if beside is not None:  # the trained model's reward statistics go on, as in the RL Zoo
+            if beside is not None and widens(args.trained_agent, venv.observation_space):
+                try:
+                    venv = carried_normalizer(beside, VecNormalize(venv, gamma=gamma, **(normalize if isinstance(normalize, dict) else {})))
+                except ValueError as exc:
+                    print(f"error: --trained-agent {args.trained_agent}: {exc}", file=sys.stderr)
+                    return 2
+            elif beside is not None:  # the trained model's reward statistics go on, as in the RL Zoo
                 venv = VecNormalize.load(str(beside), venv)
                 venv.training, venv.gamma = True, gamma
             else:
@@ -460,8 +533,9 @@ def main(argv=None) -> int:
     callbacks = [
         CheckpointCallback(save_freq=max(args.checkpoint_freq // n_envs, 1), save_path=str(ckpt_dir),
                            save_vecnormalize=True),
-        QueryEvalCallback(lambda: gym.make(env_id, **args.env_kwargs), args.eval_freq, out, args.algo, args.task,
-                          wall_offset=earlier, **curve_episodes(task, env_kwargs)),
+        QueryEvalCallback(lambda: gym.make(env_id, **ev.judged_kwargs(args.env_kwargs)), args.eval_freq, out,
+                          args.algo, args.task, wall_offset=earlier,
+                          **curve_episodes(task, ev.judged_kwargs(env_kwargs), args.curve_episodes)),
         ConvertCallback(lambda _locals, _globals: stop.signum is None),  # False ends learn() cleanly
     ]
     first_step, remaining = model.num_timesteps, total - model.num_timesteps
@@ -487,7 +561,8 @@ def main(argv=None) -> int:
         warn(f"{best} is damaged; evaluating {chosen} instead")
 
     rows, runs = [], {}
-    eval_kwargs = {k: v for k, v in env_kwargs.items() if k != "task"}
+    # judged by the task's rule: a training-only stricter one (safety_margin) is left out
+    eval_kwargs = {k: v for k, v in ev.judged_kwargs(env_kwargs).items() if k != "task"}
     task_name = args.task if not task.random else "random"
     # the run's own start heading: a run trained on random headings is judged on random headings
     heading = "default" if env_kwargs.get("start_heading") is None else env_kwargs["start_heading"]

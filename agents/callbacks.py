@@ -57,7 +57,7 @@ class QueryEvalCallback(BaseCallback):
         infos, _ = run_episodes(SB3Agent(self.model, self.kind), env, self.episodes, self.seed, self.queries)
         env.close()
         s = summarize(infos, self.task, self.kind)
-        point = {"timesteps": int(self.num_timesteps), "success_rate": s["success_rate"],
+        point = {"timesteps": int(self.num_timesteps), "episodes": s["episodes"], "success_rate": s["success_rate"],
                  "time_ratio_mean": s["time_ratio_mean"], "length_ratio_mean": s["length_ratio_mean"],
                  "collisions": s["collisions"], "rollovers": s["rollovers"], "timeouts": s["timeouts"],
                  "wall_s": self.wall_offset + time.perf_counter() - self._t0}

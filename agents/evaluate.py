@@ -59,9 +59,19 @@ def zoo_config(args_file: FilePath) -> dict:
             "source": str(args_file)}
 
 
+#: Env options that only make training stricter: an evaluation leaves them out and judges by the task's rule.
+TRAINING_ONLY = ("safety_margin",)
+
+
+def judged_kwargs(env_kwargs: dict) -> dict:
+    """``env_kwargs`` without the training-only options (:data:`TRAINING_ONLY`): the options to evaluate in."""
+    return {k: v for k, v in env_kwargs.items() if k not in TRAINING_ONLY}
+
+
 def run_env_kwargs(model: FilePath) -> dict:
-    """The env options a model was trained with, less its task (which ``--task`` may override)."""
-    kwargs = dict(run_config(model).get("env_kwargs", {}))
+    """The env options a model was trained with, less its task (which ``--task`` may override) and the
+    training-only ones."""
+    kwargs = judged_kwargs(run_config(model).get("env_kwargs", {}))
     kwargs.pop("task", None)
     return kwargs
 

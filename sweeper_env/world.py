@@ -30,8 +30,9 @@ _EVERYTHING = pymunk.ShapeFilter(mask=OBSTACLE | WALL)
 class World:
     """Static Pymunk space of one scene (rebuilt by the environment at every reset)."""
 
-    def __init__(self, scene: Scene):
+    def __init__(self, scene: Scene, near: float = NEAR):
         self.scene = scene
+        self.near = max(float(near), NEAR)  # motions are measured exactly up to the clearance + this
         self.space = pymunk.Space()
         body = self.space.static_body
         for index, o in enumerate(scene.obstacles):
@@ -85,13 +86,13 @@ class World:
 
     def motion_clearance(self, piece: Line | Arc) -> float:
         """Smallest distance from a step's motion (a line or arc) to any obstacle: exact below the
-        clearance + 1 (:data:`NEAR`), ``inf`` beyond (the exact value is not needed there).
+        clearance + :attr:`near` (at least :data:`NEAR`), ``inf`` beyond (the exact value is not needed there).
 
         Cheap when nothing is near: Pymunk sweeps a disc of radius clearance + 1 + sagitta along the chords,
         which bounds the arc; only when that touches something is the exact distance computed, on the
         geometry read back from the Pymunk shapes (:attr:`geometry`), as the batched check does.
         """
-        c = self.scene.clearance + NEAR
+        c = self.scene.clearance + self.near
         if isinstance(piece, Line):
             chords, sag = [((piece.start[0], piece.start[1]), (piece.end[0], piece.end[1]))], 0.0
         else:
@@ -111,7 +112,7 @@ class World:
 
     def motion_clearances(self, start: np.ndarray, heading: np.ndarray, curvature: np.ndarray, length: np.ndarray) -> np.ndarray:
         """:meth:`motion_clearance` of N constant-curvature motions at once (inf where ``length`` is 0)."""
-        c = self.scene.clearance + NEAR
+        c = self.scene.clearance + self.near
         out = np.full(len(length), np.inf)
         line = (curvature == 0.0) & (length > 0)
         arc = (curvature != 0.0) & (length > 0)

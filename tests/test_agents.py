@@ -82,9 +82,11 @@ def test_train_goes_on_from_a_trained_agent(tmp_path):
     trained = PPO.load(first / "model.zip", device="cpu").policy.state_dict()
     assert trained["mlp_extractor.policy_net.0.weight"].shape[0] == 16
     # learning rate 0 keeps the weights as they start: they are the trained model's, not a new seed's policy;
-    # the net stays the model's own, and log_std_init resets the spread
+    # the net stays the model's own, and log_std_init resets the spread; the run trains under a stricter
+    # rule (safety_margin) on random headings, with a 3-episode learning curve
     run(*common, "--seed", "1", "--hyperparams", "learning_rate:0.0", "policy_kwargs:dict(net_arch=[64, 64], log_std_init=-3.0)",
-        "--trained-agent", str(first / "model.zip"), "--out", str(second))
+        "--trained-agent", str(first / "model.zip"), "--out", str(second),
+        "--env-kwargs", "safety_margin:0.5", "start_heading:random", "--curve-episodes", "3")
     tuned = PPO.load(second / "model.zip", device="cpu").policy.state_dict()
     assert trained.keys() == tuned.keys()
     assert all(torch.equal(trained[k], tuned[k]) for k in trained if k != "log_std")
@@ -96,8 +98,32 @@ def test_train_goes_on_from_a_trained_agent(tmp_path):
     assert counts[1] == pytest.approx(2 * counts[0], abs=1e-3)
     config = json.loads((second / "config.json").read_text())
     assert config["trained_agent"] == str(first / "model.zip") and config["imitation"] == {}
+    # the training-only stricter rule is recorded, and evaluations of the run leave it out (the task's rule)
+    from agents.evaluate import run_env_kwargs
+
+    assert config["env_kwargs"]["safety_margin"] == 0.5
+    assert "safety_margin" not in run_env_kwargs(second / "model.zip")
+    assert run_env_kwargs(second / "model.zip")["start_heading"] == "random"
+    assert {p["episodes"] for p in json.loads((second / "eval" / "curve.json").read_text())} == {3}
     # the new run counts its own steps: its evaluation is at 1024 (the trained model had 1024 already)
     assert json.loads((second / "evaluation.json").read_text())["timesteps"] == 1024
+    # a model trained without the route hint goes on in an env with it: the hint's entries, appended to the
+    # observation, start with zero weights, so the new run's policy acts as the model does on its own entries
+    wide = tmp_path / "wide"
+    run(*common, "--hyperparams", "learning_rate:0.0", "--trained-agent", str(first / "model.zip"), "--out", str(wide),
+        "--env-kwargs", "route_hint:True")
+    widened = PPO.load(wide / "model.zip", device="cpu")
+    narrow = PPO.load(first / "model.zip", device="cpu")
+    assert widened.observation_space.shape[0] == narrow.observation_space.shape[0] + 3
+    env = SweeperEnv(task="random", route_hint=True, optimal_time="shortest")
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        assert np.allclose(widened.predict(obs, deterministic=True)[0],
+                           narrow.predict(obs[:-3], deterministic=True)[0], rtol=0, atol=1e-6)  # float sums only
+        assert np.allclose(widened.policy.predict_values(widened.policy.obs_to_tensor(obs)[0]).item(),
+                           narrow.policy.predict_values(narrow.policy.obs_to_tensor(obs[:-3])[0]).item(), atol=1e-6)
+    counts.append(pickle.loads((wide / "vecnormalize.pkl").read_bytes()).ret_rms.count)
+    assert counts[2] == pytest.approx(2 * counts[0], abs=1e-3)  # the reward statistics go on here too
     # a model of other spaces (the generalist sees the route hint) is refused by name, leaving no run behind
     bad = subprocess.run([sys.executable, *common, "--trained-agent", str(ROOT / "agents/pretrained/random.zip"),
                           "--out", str(tmp_path / "bad")], cwd=ROOT, capture_output=True, text=True)

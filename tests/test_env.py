@@ -256,6 +256,65 @@ def test_near_penalty_charges_the_band_beyond_the_clearance():
         SweeperEnv(near_penalty=-1.0)
 
 
+def _run_past_disc(**kwargs):
+    """Drive straight past a disc whose closest approach is 10.4 (the scene of the test above): each step's
+    swept clearance from shapely, and what the env said of it."""
+    from shapely.geometry import LineString, Point
+
+    scene = scene_from_dict({"bounds": [0, 0, 200, 120], "obstacles": [
+        {"type": "circle", "center": [100, 60], "radius": 40}], "points": {"O": [20, 9.6], "A": [180, 9.6]}})
+    env = SweeperEnv(scene=scene, optimal_time="shortest", start_heading=0.0, **kwargs)
+    env.reset(options={"start": (20, 9.6), "heading": 0.0, "goal": (180, 9.6)})
+    steps = []
+    for _ in range(50):
+        x0 = env.state.x
+        _, r, term, _, info = env.step(np.array([1.0, 0.0]))
+        c = LineString([(x0, 9.6), (env.state.x, 9.6)]).distance(Point(100, 60)) - 40
+        steps.append((c, info, term))
+        if term:
+            break
+    return steps
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.3, 0.5, 2.0])
+def test_safety_margin_is_a_stricter_collision_rule(margin):
+    steps = _run_past_disc(safety_margin=margin)
+    first_close = next((k for k, (c, _, _) in enumerate(steps) if c < 10 + margin - 1e-9), None)
+    if margin < 0.4:  # the run never comes within 10 + margin: no collision, 50 steps driven
+        assert first_close is None and len(steps) == 50 and not any(t for *_, t in steps)
+    else:  # ended by a collision at the first step shapely puts inside the margin, not before
+        assert first_close is not None and len(steps) == first_close + 1
+        c, info, term = steps[-1]
+        assert term and info["cause"] == "collision" and info["cost"] == 1.0
+        assert info["min_clearance"] == pytest.approx(c, abs=1e-9)  # the true distance is reported, >= 10
+
+
+def test_near_band_wider_than_one_unit_and_beyond_a_safety_margin():
+    # a 3-unit band beyond a 0.2 margin (limit 10.2): the closest approach 10.4 is 0.2 into it, and steps up
+    # to 13.2 away are charged (beyond the 1 unit the world used to measure motions to)
+    steps = _run_past_disc(near_penalty=2.0, near_margin=3.0, safety_margin=0.2)
+    assert len(steps) == 50
+    far_charged = 0
+    for c, info, _ in steps:
+        expected = -2.0 * 0.5 * min(max(1 - (c - 10.2) / 3.0, 0), 1)
+        assert info["reward_terms"]["near"] == pytest.approx(expected, abs=1e-9)
+        far_charged += 11.2 < c < 13.2
+    assert far_charged > 0
+
+
+def test_safety_margin_keeps_random_starts_and_headings_away():
+    from tests.independent import min_distance
+
+    env = SweeperEnv(task="random", optimal_time="shortest", safety_margin=3.0)
+    for seed in range(40):
+        _, info = env.reset(seed=seed)
+        start, h = np.array(info["start"]), info["start_heading"]
+        ahead = start + np.linspace(0, 10, 41)[:, None] * np.array([math.cos(h), math.sin(h)])
+        assert min_distance(env.scene, ahead) >= 13.0 - 1e-9
+    with pytest.raises(ValueError, match="safety_margin"):
+        SweeperEnv(safety_margin=-0.5)
+
+
 def test_cost_mode_keeps_the_episode_running():
     env = SweeperEnv(terminate_on_violation=False, **FAST)
     env.reset(options={"start": (100.0, 260.0), "heading": 0.0})

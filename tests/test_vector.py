@@ -28,10 +28,11 @@ def policies(singles, rng):
     return tracker, act
 
 
-@pytest.mark.parametrize("task,route_hint,near", [(t, False, 0.0) for t in TASKS]
-                         + [("random", True, 0.0), ("O-A-B-C-O", True, 0.0), ("random", False, 3.0)])
-def test_batched_results_equal_the_single_envs(task, route_hint, near):
-    kwargs = dict(task=task, optimal_time="fastest", route_hint=route_hint, near_penalty=near, near_margin=2.0)
+@pytest.mark.parametrize("task,route_hint,near,margin", [(t, False, 0.0, 0.0) for t in TASKS]
+                         + [("random", True, 0.0, 0.0), ("O-A-B-C-O", True, 0.0, 0.0), ("random", False, 3.0, 0.2)])
+def test_batched_results_equal_the_single_envs(task, route_hint, near, margin):
+    kwargs = dict(task=task, optimal_time="fastest", route_hint=route_hint, near_penalty=near, near_margin=2.0,
+                  safety_margin=margin)
     n, seed, steps = 3, 101, 260
     venv = SweeperVectorEnv(n, **kwargs)
     singles = [SweeperEnv(**kwargs) for _ in range(n)]

@@ -64,7 +64,8 @@ class SweeperEnv(gym.Env):
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
     | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off; `info["reward_terms"]["near"]`) |
-    | `near_margin` | `1.0` | width of that band beyond the clearance; the cost falls linearly to 0 across it |
+    | `near_margin` | `1.0` | width of that band beyond the clearance limit; the cost falls linearly to 0 across it |
+    | `safety_margin` | `0.0` | a stricter rule to train under: a motion closer than the clearance + this is a collision, and random starts and headings keep it too (evaluate with 0, the task's rule; the optimum stays the task's) |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
     | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids pass their TimeLimit's count) |
@@ -105,9 +106,9 @@ class SweeperEnv(gym.Env):
     al. 1999, with d = 0 at the goal), and ``-penalty`` when a collision, rollover or leaving the square
     ends the episode. The default penalty exceeds the time limit, so every success returns more than every
     failure. With ``near_penalty`` > 0 (off by default), a step whose swept clearance c comes within
-    ``near_margin`` of the limit also costs ``near_penalty * elapsed * (1 - (c - 10) / near_margin)``: a dense
-    signal to keep a berth, which sparse collisions do not give (and which that ordering leaves out). Each
-    term of each step is in ``info["reward_terms"]``.
+    ``near_margin`` of the limit L (10 + ``safety_margin``) also costs ``near_penalty * elapsed * (1 - (c -
+    L) / near_margin)``: a dense signal to keep a berth, which sparse collisions do not give (and which that
+    ordering leaves out). Each term of each step is in ``info["reward_terms"]``.
 
     ## Starting State
 
@@ -117,7 +118,7 @@ class SweeperEnv(gym.Env):
     ## Episode End
 
     Terminated on reaching the goal (the last waypoint, in order, for the tour), on a collision (the swept
-    motion comes closer than 10 to an obstacle), a rollover or leaving the square; with
+    motion comes closer than 10, plus ``safety_margin``, to an obstacle), a rollover or leaving the square; with
     ``terminate_on_violation=False`` violations only add to ``info["cost"]`` (as in Safety-Gymnasium).
     Truncated after ``time_limit_factor * d0 / 5`` plus a U-turn's time, d0 being the shortest heading-free
     distance from the start. Stepping an ended episode raises ``RuntimeError``: call ``reset()``.
@@ -148,6 +149,7 @@ class SweeperEnv(gym.Env):
         penalty: float | None = None,
         near_penalty: float = 0.0,
         near_margin: float = 1.0,
+        safety_margin: float = 0.0,
         field_spacing: float = 8.0,
         optimal_time: str = "fastest",
         max_episode_steps: int | None = None,
@@ -163,6 +165,7 @@ class SweeperEnv(gym.Env):
         _require_number("shaping", shaping)
         _require_number("near_penalty", near_penalty, minimum=0.0)
         _require_number("near_margin", near_margin, positive=True)
+        _require_number("safety_margin", safety_margin, minimum=0.0)
         _require_number("lidar_fov_deg", lidar_fov_deg, positive=True)
         if lidar_fov_deg > 360:
             raise ValueError(f"lidar_fov_deg must be in (0, 360], got {lidar_fov_deg!r}")
@@ -199,6 +202,7 @@ class SweeperEnv(gym.Env):
         self.shaping = float(shaping)
         self.penalty = None if penalty is None else float(penalty)
         self.near_penalty, self.near_margin = float(near_penalty), float(near_margin)
+        self.safety_margin = float(safety_margin)
         self.field_spacing = float(field_spacing)
         self.optimal_time_kind = optimal_time
         # the registered ids pass their TimeLimit's step count here too, so the env truncates at that same
@@ -210,6 +214,8 @@ class SweeperEnv(gym.Env):
         self._u_turn = math.pi * self.scene.min_turn_radius / speed_limit(float(self.scene.min_turn_radius), self.v0)
         x0, y0, x1, y1 = self.scene.bounds
         self.diagonal = math.hypot(x1 - x0, y1 - y0)
+        #: what the episode counts as a collision: a motion closer than this to an obstacle
+        self.clearance_limit = self.scene.clearance + self.safety_margin
         self.planner = planner_for(self.scene)
         self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
@@ -321,7 +327,7 @@ class SweeperEnv(gym.Env):
         """Seed (if given) and draw the next episode's points and start heading: (points, heading, source)."""
         super().reset(seed=seed)
         if self.world is None:
-            self.world = World(self.scene)  # static obstacles: nothing in the world changes between episodes
+            self.world = self.new_world()  # static obstacles: nothing in the world changes between episodes
         options = dict(options or {})
         unknown = set(options) - {"start", "heading", "goal"}
         if unknown:
@@ -369,6 +375,10 @@ class SweeperEnv(gym.Env):
             return _task_potential(self.scene, key, self.field_spacing)
         return None
 
+    def new_world(self) -> World:
+        """The scene's Pymunk world, measuring motions exactly as far as the near band reaches."""
+        return World(self.scene, near=self.safety_margin + self.near_margin)
+
     def new_potential(self, points: list[np.ndarray], legs: list | None = None) -> TourPotential:
         """A potential of its own for drawn (or moved) points: a few tenths of a millisecond to build (its
         targets' ``legs`` may come prebuilt, many at once); the grid behind it is the scene's, shared."""
@@ -384,13 +394,13 @@ class SweeperEnv(gym.Env):
         for _ in range(MAX_DRAWS // DRAW_BLOCK):
             # candidates come a block at a time: one clearance query for the block, taken in order
             block = self.np_random.uniform(lo, hi, (DRAW_BLOCK, 2))
-            for p in block[self.scene.clearance_at(block) >= self.scene.clearance]:
+            for p in block[self.scene.clearance_at(block) >= self.clearance_limit]:
                 if start is None and goal is None:
                     start = p  # the first legal point is the start; the goal is drawn next
                 elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
                     return [start, p] if goal is None else [p, goal]
         raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
-                         f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.scene.clearance:g}?")
+                         f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.clearance_limit:g}?")
 
     def _random_heading(self, start: np.ndarray) -> float:
         """A heading drawn uniformly among those whose first 10 units straight ahead are legal.
@@ -402,7 +412,7 @@ class SweeperEnv(gym.Env):
         for _ in range(MAX_DRAWS):
             h = float(self.np_random.uniform(-math.pi, math.pi))
             end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
-            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.scene.clearance:
+            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.clearance_limit:
                 return h
         raise SceneError(f"no heading from start {tuple(start)} leaves 10 units of legal straight line "
                          f"({MAX_DRAWS} draws)")
@@ -455,7 +465,7 @@ class SweeperEnv(gym.Env):
         elapsed = moved / cmd.speed if cmd.speed > 0 else self.dt
         end = integrate(st.x, st.y, st.heading, cmd.speed, cmd.curvature, elapsed) if cmd.speed > 0 else (st.x, st.y, st.heading)
         return Motion(cmd, piece, moved, elapsed, clearance, reach is not None,
-                      collision=clearance < self.scene.clearance - 1e-9,
+                      collision=clearance < self.clearance_limit - 1e-9,
                       out_of_bounds=piece is not None and not inside_bounds(piece, self.scene.bounds), end=end)
 
     def _advance(self, motion: Motion) -> bool:
@@ -493,7 +503,7 @@ class SweeperEnv(gym.Env):
         (scalars or arrays; 0 with ``near_penalty`` 0 or an infinite clearance)."""
         if self.near_penalty == 0.0:  # the default: nothing to compute on every step
             return 0.0 if np.ndim(elapsed) == 0 else np.zeros(np.shape(elapsed))
-        depth = np.clip(1.0 - (np.asarray(clearance, float) - self.scene.clearance) / self.near_margin, 0.0, 1.0)
+        depth = np.clip(1.0 - (np.asarray(clearance, float) - self.clearance_limit) / self.near_margin, 0.0, 1.0)
         cost = self.near_penalty * np.asarray(elapsed, float) * depth
         return float(cost) if np.ndim(cost) == 0 else cost
 

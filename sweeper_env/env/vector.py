@@ -22,7 +22,6 @@ from sweeper_env.env.sweeper import STRAIGHT, SweeperEnv
 from sweeper_env.planner.potential import GoalPotential, bilinear_batch, fill, first_corner_batch
 from sweeper_env.robot import integrate_batch, speed_limit
 from sweeper_env import geometry
-from sweeper_env.world import World
 
 #: Per-step info entries, as arrays over the sub-envs.
 STEP_INFO = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage")
@@ -52,7 +51,7 @@ class SweeperVectorEnv(VectorEnv):
         self.num_envs = int(num_envs)
         self.envs = [SweeperEnv(**kwargs) for _ in range(self.num_envs)]
         base = self.envs[0]
-        self.world = World(base.scene)
+        self.world = base.new_world()
         for env in self.envs:
             env.world = self.world  # one Pymunk space for all: the obstacles are static
         self.scene, self.v0, self.k_max, self.dt = base.scene, base.v0, base.k_max, base.dt
@@ -257,7 +256,7 @@ class SweeperVectorEnv(VectorEnv):
         elapsed = np.where(moving, moved / np.where(moving, speed, 1.0), self.dt)
         ex, ey, eh = integrate_batch(self.x, self.y, self.heading, speed, curvature, elapsed)
         ex, ey, eh = np.where(moving, ex, self.x), np.where(moving, ey, self.y), np.where(moving, eh, self.heading)
-        collision = clearance < self.scene.clearance - 1e-9
+        collision = clearance < self.base.clearance_limit - 1e-9
         out = (moved > 0) & ~_inside(start, self.heading, curvature, moved, self.scene.bounds)
         violation = collision | rollover | out
         # advance (the resetting sub-envs are left as they are: they restart below)
