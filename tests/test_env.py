@@ -394,3 +394,23 @@ def test_record_video(tmp_path):
     env.close()
     videos = list(tmp_path.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
+def test_start_heading_interval_draws_legal_headings_within_it():
+    from tests.independent import min_distance
+
+    env = SweeperEnv(task="random", optimal_time="shortest", start_heading=(2.5, 4.0))  # across +-pi
+    again = SweeperEnv(task="random", optimal_time="shortest", start_heading=[2.5, 4.0])  # a list, as JSON has it
+    seen = []
+    for seed in range(30):
+        _, info = env.reset(seed=seed)
+        assert again.reset(seed=seed)[1]["start_heading"] == info["start_heading"]  # same seed, same draw
+        h, start = info["start_heading"], np.array(info["start"])
+        assert 2.5 - 1e-12 <= h % (2 * math.pi) <= 4.0 + 1e-12 and -math.pi <= h <= math.pi
+        ahead = start + np.linspace(0, 10, 41)[:, None] * np.array([math.cos(h), math.sin(h)])
+        assert min_distance(env.scene, ahead) >= 10.0 - 1e-9
+        seen.append(h % (2 * math.pi))
+    assert min(seen) < 2.8 and max(seen) > 3.7  # spread over the interval, not one end of it
+    for bad in [(1.0,), (0.5, 0.1), ("a", 1.0), (0.0, 7.0), (0.0, math.nan)]:
+        with pytest.raises(ValueError, match="start_heading"):
+            SweeperEnv(start_heading=bad)

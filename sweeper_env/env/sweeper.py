@@ -60,7 +60,7 @@ class SweeperEnv(gym.Env):
     | `time_limit_factor` | `3.0` | truncation after this many times d0 / 5, plus one U-turn at the tightest legal turn (12.6 s), d0 being the shortest heading-free distance from the start (at least 1) |
     | `terminate_on_violation` | `True` | `False`: violations add to `info["cost"]`, the episode goes on |
     | `speed_limiter` | `False` | `True`: speeds above the rollover limit are clamped (reported as `speed_limited`) |
-    | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
+    | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; `(lo, hi)`: the same within that interval of radians; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
     | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off; `info["reward_terms"]["near"]`) |
@@ -177,8 +177,10 @@ class SweeperEnv(gym.Env):
                             ("route_hint", route_hint)):
             if not isinstance(value, (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {value!r}")
-        if not (start_heading is None or start_heading == "random"):
-            _require_number("start_heading", start_heading, what="None, 'random' or a heading in radians")
+        if isinstance(start_heading, (tuple, list)):
+            start_heading = _heading_interval(start_heading)
+        elif not (start_heading is None or start_heading == "random"):
+            _require_number("start_heading", start_heading, what="None, 'random', (lo, hi) or a heading in radians")
         if penalty is not None:
             _require_number("penalty", penalty, minimum=0.0)
         if optimal_time not in ("fastest", "shortest"):
@@ -343,7 +345,10 @@ class SweeperEnv(gym.Env):
         if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
             raise ValueError(f"start and goal coincide at {tuple(points[0])}")
         heading = options.get("heading", self.start_heading)
-        if heading == "random":
+        if isinstance(heading, tuple):
+            heading, source = self._heading_within(points, heading, redraw_start=self.task.random and start is None,
+                                                   goal=goal), "random"
+        elif heading == "random":
             heading, source = self._random_heading(points[0]), "random"
         elif heading is None:
             heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
@@ -402,19 +407,31 @@ class SweeperEnv(gym.Env):
         raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
                          f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.clearance_limit:g}?")
 
-    def _random_heading(self, start: np.ndarray) -> float:
-        """A heading drawn uniformly among those whose first 10 units straight ahead are legal.
+    def _heading_within(self, points: list, interval: tuple[float, float], redraw_start: bool, goal) -> float:
+        """A random heading in ``interval`` from ``points[0]``; where a drawn start has none (an obstacle ahead
+        across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
+        for attempt in range(DRAW_BLOCK if redraw_start else 1):
+            try:
+                return self._random_heading(points[0], interval)
+            except SceneError:
+                if attempt == (DRAW_BLOCK if redraw_start else 1) - 1:
+                    raise
+                points[:] = self._random_points(None, goal)
+
+    def _random_heading(self, start: np.ndarray, interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
+        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal.
 
         A full path check would cost a shortest-path query per draw (2 ms); this one costs a swept-disc
         query, and on the CUMCM scene 1 heading in 1,000 that pass it has no legal path (the episode then
         reports no optimum).
         """
         for _ in range(MAX_DRAWS):
-            h = float(self.np_random.uniform(-math.pi, math.pi))
+            h = math.remainder(float(self.np_random.uniform(*interval)), 2 * math.pi)
             end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
             if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.clearance_limit:
                 return h
-        raise SceneError(f"no heading from start {tuple(start)} leaves 10 units of legal straight line "
+        within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
+        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line "
                          f"({MAX_DRAWS} draws)")
 
     # -- step: action -> motion -> state -> reward -> termination -> info ------------------------------
@@ -590,3 +607,15 @@ def _leg_lengths(scene: Scene, points: tuple) -> list[float]:
 def _task_potential(scene: Scene, points: tuple, spacing: float) -> TourPotential:
     """A fixed task's potential, shared by its environments (its grid values fill in as they are visited)."""
     return TourPotential(planner_for(scene).departures(spacing), [np.array(p) for p in points], _leg_lengths(scene, points))
+
+
+def _heading_interval(value) -> tuple[float, float]:
+    """A ``start_heading`` interval (lo, hi) of radians as floats, lo < hi <= lo + 2 pi; refused otherwise."""
+    if len(value) != 2:
+        raise ValueError(f"start_heading as an interval is (lo, hi) in radians, got {value!r}")
+    for x in value:
+        _require_number("start_heading", x, what="(lo, hi) of finite radians")
+    lo, hi = float(value[0]), float(value[1])
+    if not lo < hi <= lo + 2 * math.pi:
+        raise ValueError(f"start_heading (lo, hi) needs lo < hi <= lo + 2 pi, got {value!r}")
+    return lo, hi
