@@ -4,8 +4,8 @@
     python train.py --algo sac --task O-B --timesteps 500000 --seed 1 --out runs/O-B-sac-1
     python train.py --hyperparams learning_rate:3e-4 n_envs:4 --env-kwargs shaping:0.5
     python train.py --out runs/O-B-1 --resume         # continue a killed run from its last checkpoint
-    python train.py --task O-A-B-C-O --trained-agent agents/pretrained/O-A-B-C-O.zip --env-kwargs start_heading:random
-                                                      # fine-tune a trained model on another setting
+    python train.py --task O-A-B-C-O --trained-agent agents/pretrained/O-A-B-C-O.zip --env-kwargs route_hint:True
+                                                      # fine-tune a trained model (the shipped tour's options)
 
 Hyper-parameters are read in RL Baselines3 Zoo's format (one section per registered environment id, in
 ``agents/hyperparams/ALGO.yml``); train.py's own settings (the behaviour-cloning warm start) come from
