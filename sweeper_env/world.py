@@ -88,7 +88,7 @@ class World:
         """Smallest distance from a step's motion (a line or arc) to any obstacle: exact below the
         clearance + :attr:`near` (at least :data:`NEAR`), ``inf`` beyond (the exact value is not needed there).
 
-        Cheap when nothing is near: Pymunk sweeps a disc of radius clearance + 1 + sagitta along the chords,
+        Cheap when nothing is near: Pymunk sweeps a disc of radius clearance + near + sagitta along the chords,
         which bounds the arc; only when that touches something is the exact distance computed, on the
         geometry read back from the Pymunk shapes (:attr:`geometry`), as the batched check does.
         """
