@@ -345,8 +345,8 @@ class SweeperEnv(gym.Env):
         if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
             raise ValueError(f"start and goal coincide at {tuple(points[0])}")
         heading = options.get("heading", self.start_heading)
-        if isinstance(heading, tuple):
-            heading, source = self._heading_within(points, heading, redraw_start=self.task.random and start is None,
+        if isinstance(heading, (tuple, list)):  # an interval, the env's own or a reset option's
+            heading, source = self._heading_within(points, _heading_interval(heading), redraw_start=self.task.random and start is None,
                                                    goal=goal), "random"
         elif heading == "random":
             heading, source = self._random_heading(points[0]), "random"
@@ -410,11 +410,12 @@ class SweeperEnv(gym.Env):
     def _heading_within(self, points: list, interval: tuple[float, float], redraw_start: bool, goal) -> float:
         """A random heading in ``interval`` from ``points[0]``; where a drawn start has none (an obstacle ahead
         across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
-        for attempt in range(DRAW_BLOCK if redraw_start else 1):
+        tries = DRAW_BLOCK if redraw_start else 1
+        for attempt in range(tries):
             try:
                 return self._random_heading(points[0], interval)
             except SceneError:
-                if attempt == (DRAW_BLOCK if redraw_start else 1) - 1:
+                if attempt == tries - 1:
                     raise
                 points[:] = self._random_points(None, goal)
 
