@@ -96,13 +96,14 @@ def train_settings(env_id: str, file: Path = AGENTS_DIR / "train.yml") -> dict:
     return dict(data.get(env_id, {}))
 
 
-def curve_episodes(task, env_kwargs: dict, count: int = 5) -> dict:
-    """The fixed episodes of the learning curve: a suite of drawn queries for the random task (not the
-    test suite), else the default start and ``count - 1`` seeded random start headings."""
-    if task.random:
+def curve_episodes(task, env_kwargs: dict, count: int = 5, queries: Path | None = None) -> dict:
+    """The fixed episodes of the learning curve: ``queries`` (a suite file) where given, a suite of drawn
+    queries for the random task (not the test suite), else the default start and ``count - 1`` seeded
+    random start headings."""
+    if task.random or queries is not None:
         from agents.suites import SUITES, load
 
-        return {"queries": load(SUITES / "random-train-30.json")}
+        return {"queries": load(queries or SUITES / "random-train-30.json")}
     from sweeper_env.env import SweeperEnv
 
     drawer = SweeperEnv(**{**env_kwargs, "start_heading": "random"})
@@ -345,6 +346,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--curve-episodes", type=_count(1), default=5,
                     help="episodes of each periodic evaluation on a fixed-start task: the default start and N-1 "
                          "seeded random start headings (the random task uses its 30-query training suite)")
+    ap.add_argument("--curve-queries", type=Path, metavar="FILE",
+                    help="the learning curve's episodes (and the best model's choice): exactly the queries of this "
+                         "suite file, for the random task (default: agents/suites/random-train-30.json)")
     ap.add_argument("--checkpoint-freq", type=_count(1), default=20000, help="steps between checkpoints")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--no-tracker", action="store_true", help="leave the tracker out of the final table")
@@ -404,7 +408,7 @@ def main(argv=None) -> int:
     cloned_with = {} if args.no_imitation or args.trained_agent else imitation  # what this run clones with
     config = {"task": args.task, "algo": args.algo, "env_id": env_id, "seed": args.seed, "timesteps": total,
               "n_envs": n_envs, "env_kwargs": env_kwargs, "hyperparams": {k: repr(v) for k, v in params.items()},
-              "imitation": cloned_with}
+              "imitation": cloned_with, "curve_queries": None if args.curve_queries is None else str(args.curve_queries)}
     if args.trained_agent is not None:
         config["trained_agent"] = str(args.trained_agent)
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
@@ -453,6 +457,18 @@ def main(argv=None) -> int:
     if unknown := sorted(set(imitation) - settable):
         print(f"error: --imitation/train.yml: imitation takes no {unknown}; it takes {sorted(settable)}", file=sys.stderr)
         return 2
+    if args.curve_queries is not None:
+        from agents.suites import load
+
+        if not task.random:
+            print("error: --curve-queries gives each episode's start, heading and goal: use it with --task random",
+                  file=sys.stderr)
+            return 2
+        try:
+            load(args.curve_queries)
+        except ValueError as exc:
+            print(f"error: --curve-queries: {exc}", file=sys.stderr)
+            return 2
     try:
         gym.make(env_id, **args.env_kwargs).close()
     except (TypeError, ValueError) as exc:
@@ -535,7 +551,7 @@ def main(argv=None) -> int:
                            save_vecnormalize=True),
         QueryEvalCallback(lambda: gym.make(env_id, **ev.judged_kwargs(args.env_kwargs)), args.eval_freq, out,
                           args.algo, args.task, wall_offset=earlier,
-                          **curve_episodes(task, ev.judged_kwargs(env_kwargs), args.curve_episodes)),
+                          **curve_episodes(task, ev.judged_kwargs(env_kwargs), args.curve_episodes, args.curve_queries)),
         ConvertCallback(lambda _locals, _globals: stop.signum is None),  # False ends learn() cleanly
     ]
     first_step, remaining = model.num_timesteps, total - model.num_timesteps
