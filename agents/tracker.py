@@ -67,7 +67,8 @@ class Tracker(Agent):
         s0 = 0.0
         for piece in self.path.pieces:
             sel = (self._s >= s0 - 1e-9) & (self._s <= s0 + piece.length + 1e-9)
-            if isinstance(piece, Arc):
+            if isinstance(piece, Arc) and piece.length > 1e-6:  # a zero-length arc (a fastest path's
+                # degenerate first turn, of any radius) asks no speed of anyone
                 self._vmax[sel] = np.minimum(self._vmax[sel], speed_limit(piece.radius, v0))
             s0 += piece.length
         self._index = 0

@@ -172,6 +172,80 @@ print(json.dumps({"lidar_1": b.lidar_us(1, 2000), "lidar_1024": b.lidar_us(1024,
 """
 
 
+def record_tracker(episodes: int, seed: int = 7000) -> list[tuple[int, list]]:
+    """The tracker's actions on ``episodes`` random-task episodes it wins, by seed: a policy that succeeds."""
+    from agents.tracker import Tracker
+
+    env, tracker, out, k = SweeperEnv(**RANDOM), Tracker(), [], seed
+    while len(out) < episodes:
+        obs, _ = env.reset(seed=k)
+        tracker.reset(env)
+        actions = []
+        while True:
+            actions.append(tracker.act(obs, env).tolist())
+            obs, _, term, trunc, info = env.step(actions[-1])
+            if term or trunc:
+                break
+        if info["cause"] == "goal":
+            out.append((k, actions))
+        k += 1
+    return out
+
+
+REPLAY = """
+import json, sys, time
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import env_speed as b
+from sweeper_env.env import SweeperEnv
+episodes = json.load(open(sys.argv[2]))
+out = {"random": b.run_single(SweeperEnv(**b.RANDOM), int(sys.argv[3]))[0]}
+for kind in ("fastest", "shortest"):
+    env = SweeperEnv(**b.RANDOM, optimal_time=kind)
+    steps, wins = 0, 0
+    t = time.perf_counter()
+    for seed, actions in episodes:
+        env.reset(seed=seed)
+        for a in actions:
+            _, _, term, trunc, info = env.step(a)
+        steps += len(actions)
+        wins += info["cause"] == "goal" and np.isfinite(info["time_ratio"])
+    out[kind] = steps / (time.perf_counter() - t)
+    assert wins == len(episodes), f"{kind}: {wins} of {len(episodes)} replayed episodes won"
+out["steps"] = steps / len(episodes)
+print(json.dumps(out))
+"""
+
+
+def replay_costs(episodes: list, n: int) -> dict:
+    """Steps/s of the tracker's recorded wins replayed (optimum: fastest, and shortest) beside random actions,
+    in a fresh process with an empty optimum cache: what a policy that succeeds pays for its yardstick."""
+    with tempfile.TemporaryDirectory() as cache:
+        file = Path(cache) / "episodes.json"
+        file.write_text(json.dumps(episodes))
+        run = subprocess.run([sys.executable, "-c", REPLAY, str(Path(__file__).parent), str(file), str(n)],
+                             env={**os.environ, "SWEEPER_ENV_CACHE": str(Path(cache) / "optima")},
+                             capture_output=True, text=True, check=True)
+    return json.loads(run.stdout)
+
+
+MEMORY = """
+import sys, numpy as np, gymnasium as gym
+sys.path.insert(0, sys.argv[1])
+import env_speed as b
+venv = gym.make_vec("sweeper_env/SweeperRandom-v0", num_envs=int(sys.argv[2]), vectorization_mode="vector_entry_point")
+b.run_vector(venv, int(sys.argv[3]))
+print(b.peak_rss_mb())
+"""
+
+
+def vector_memory_mb(n: int, steps: int) -> float:
+    """Peak memory (MB) of a fresh process that makes and steps a native vector env of ``n`` sub-envs."""
+    run = subprocess.run([sys.executable, "-c", MEMORY, str(Path(__file__).parent), str(n), str(steps)],
+                         capture_output=True, text=True, check=True)
+    return float(run.stdout.split()[-1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer steps (noisier figures)")
@@ -204,7 +278,8 @@ def main(argv=None) -> int:
         vector[size] = run_vector(venv, max(int(4 * n / size), 30))
         venv.close()
         rows.append((f"native vector env, N = {size}", vector[size], ""))
-    peak = peak_rss_mb()
+    peak = vector_memory_mb(1024, max(int(4 * n / 1024), 30))
+    replay = replay_costs(record_tracker(int(80 * scale) or 8), n)
 
     print(f"workload: random task, speed_limiter=True, uniform random actions; numba kernels: "
           f"{'on' if kernels.AVAILABLE else 'off'}")
@@ -212,8 +287,14 @@ def main(argv=None) -> int:
     print(f"{'bare Pymunk loop (32 rays)':34} {bare:10.0f} {1e6 / bare:9.1f} {1.0:7.2f}")
     for name, r, note in rows:
         print(f"{name:34} {r:10.0f} {1e6 / r:9.1f} {r / bare:7.2f}  {note}")
+    print(f"{'tracker wins replayed, fastest optimum':34} {replay['fastest']:10.0f} {1e6 / replay['fastest']:9.1f} "
+          f"{replay['fastest'] / bare:7.2f}  {replay['fastest'] / replay['random']:.2f}x random actions there "
+          f"(episodes {replay['steps']:.0f} steps)")
+    print(f"{'tracker wins replayed, shortest':34} {replay['shortest']:10.0f} {1e6 / replay['shortest']:9.1f} "
+          f"{replay['shortest'] / bare:7.2f}  {replay['shortest'] / replay['random']:.2f}x random actions there")
+    print(f"native vector env N = 1 / single env: {vector[1] / rate:.2f}x")
     print(f"random-task step / fixed-task step: {fixed / rate:.2f}x the time")
-    print(f"peak memory of this process (after N = 1024): {peak:.0f} MB")
+    print(f"peak memory of a process stepping N = 1024: {peak:.0f} MB")
     single_reset, batched_reset = reset_costs()
     print(f"reset, random task: single env {single_reset:.0f} us; per sub-env of a batched reset of 1024: "
           f"{batched_reset:.0f} us")
@@ -229,7 +310,7 @@ def main(argv=None) -> int:
           f"(1024 at once); numpy {numpy['lidar_1']:.1f}, {numpy['lidar_1024']:.2f}")
     print(f"native vector env N = 256 with numpy kernels: {numpy['vector_256']:.0f} steps/s "
           f"({numpy['vector_256'] / bare:.2f}x bare) against {vector[256]:.0f} with numba")
-    figures = {"bare": bare, "rows": {name: r for name, r, _ in rows}, "vector": vector, "peak_mb": peak,
+    figures = {"bare": bare, "rows": {name: r for name, r, _ in rows}, "vector": vector, "peak_mb": peak, "replay": replay,
                "reset_us": single_reset, "batched_reset_us": batched_reset, "cold_s": colds, "lidar": lidar,
                "numpy": numpy, "episode_steps": length, "fill_s": fill}
     if args.json:

@@ -76,6 +76,10 @@ class World:
         self.disc_c = np.array(centers, float).reshape(-1, 2)
         self.disc_r = np.array(radii, float)
         self._dcx, self._dcy = self.disc_c[:, 0].copy(), self.disc_c[:, 1].copy()
+        # the same, packed for the compiled observation (sweeper_env.kernels.step.observe)
+        self.lidar_arrays = (np.ascontiguousarray(np.vstack([self._sax, self._say, self._ssx, self._ssy, self._lo_x,
+                                                             self._hi_x, self._lo_y, self._hi_y]).reshape(8, -1)),
+                             self._is_wall.copy(), np.ascontiguousarray(np.vstack([self._dcx, self._dcy, self.disc_r]).reshape(3, -1)))
 
     # -- queries ----------------------------------------------------------------------------------------
 
@@ -272,6 +276,12 @@ class WorldGeometry:
         count = np.bincount(owner, minlength=n_obstacles)
         self._flat = (a[:, 0].copy(), a[:, 1].copy(), b[:, 0].copy(), b[:, 1].copy(), np.cumsum(count) - count, count,
                       c[:, 0].copy(), c[:, 1].copy(), r.copy())  # the compiled kernel's arguments
+        # the same, packed for the compiled step (sweeper_env.kernels.step.drive): obstacle boxes (4, O),
+        # per obstacle its first edge, edge count, first disc and disc count (4, O), edges (4, E), discs (3, D)
+        dcount = np.bincount(o, minlength=n_obstacles)
+        self.kernel_arrays = (np.ascontiguousarray(np.vstack([lo.T, hi.T])),
+                              np.ascontiguousarray(np.vstack([np.cumsum(count) - count, count, np.cumsum(dcount) - dcount, dcount]).astype(np.int64)),
+                              np.ascontiguousarray(np.vstack([a.T, b.T])), np.ascontiguousarray(np.vstack([c.T, r[None]])))
 
     def signed_clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance (N,) from each point to the nearest obstacle, negative inside one (as Pymunk's)."""

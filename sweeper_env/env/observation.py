@@ -10,132 +10,84 @@ entry to :func:`default_parts`.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 from gymnasium import spaces
 
+from sweeper_env import kernels
 from sweeper_env.robot import speed_limit
+from sweeper_env.world import ray_offsets
 
 
 @dataclass(frozen=True)
 class Part:
     """A named slice of the observation: ``size`` values in [``low``, ``high``].
 
-    ``values(env)`` computes them for a :class:`SweeperEnv`; ``batch(venv)`` for every robot of a
-    :class:`SweeperVectorEnv` at once, as an (N, size) array, with the same arithmetic.
+    ``batch(core)`` computes them for every robot of a :class:`~sweeper_env.env.core.SweeperCore` at once,
+    as an (N, size) array (the single env is the core at N = 1).
     """
 
     name: str
     size: int
     low: float
     high: float
-    values: Callable[[object], Sequence[float]]
     batch: Callable[[object], np.ndarray]
 
 
-def _position(env) -> tuple:
-    x0, y0, x1, y1 = env.scene.bounds
-    st = env.state
-    return 2 * (st.x - x0) / (x1 - x0) - 1, 2 * (st.y - y0) / (y1 - y0) - 1
+def _position(c) -> np.ndarray:
+    x0, y0, x1, y1 = c.scene.bounds
+    return np.stack([2 * (c.x - x0) / (x1 - x0) - 1, 2 * (c.y - y0) / (y1 - y0) - 1], axis=1)
 
 
-def _heading(env) -> tuple:
-    return math.cos(env.state.heading), math.sin(env.state.heading)
+def _heading(c) -> np.ndarray:
+    return np.stack([np.cos(c.heading), np.sin(c.heading)], axis=1)
 
 
-def _speed(env) -> tuple:
-    return (env.state.speed / env.v0,)
+def _speed(c) -> np.ndarray:
+    return (c.speed / c.v0)[:, None]
 
 
-def _curvature(env) -> tuple:
-    return (env.state.curvature / env.k_max,)
+def _curvature(c) -> np.ndarray:
+    return (c.curvature / c.k_max)[:, None]
 
 
-def _speed_limit(env) -> tuple:
-    k = env.state.curvature
-    return ((speed_limit(1.0 / abs(float(k)), env.v0) if k != 0.0 else env.v0) / env.v0,)
+def _speed_limit(c) -> np.ndarray:
+    k = c.curvature
+    with np.errstate(divide="ignore"):
+        limit = np.where(k != 0.0, speed_limit(1.0 / np.abs(k), c.v0), c.v0)
+    return (limit / c.v0)[:, None]
 
 
-def _goal(env) -> tuple:
+def _goal(c) -> np.ndarray:
     """The next target in the robot frame: (forward, left, distance) / diagonal, the bearing's cos and sin.
 
     The bearing stays informative up close, where the scaled offsets shrink to nothing.
     """
-    st = env.state
-    target = env.episode.targets[min(st.stage, len(env.episode.targets) - 1)]
-    c, s = math.cos(st.heading), math.sin(st.heading)
-    dx, dy = target[0] - st.x, target[1] - st.y
-    forward, left = c * dx + s * dy, -s * dx + c * dy
-    dist = math.hypot(forward, left)
-    cb, sb = (forward / dist, left / dist) if dist > 0 else (1.0, 0.0)
-    diag = env.diagonal
-    return forward / diag, left / diag, dist / diag, cb, sb
+    target = c.next_target()
+    forward, left, dist, cb, sb = _frame(target[:, 0] - c.x, target[:, 1] - c.y, c.heading)
+    return np.stack([forward / c.diagonal, left / c.diagonal, dist / c.diagonal, cb, sb], axis=1)
 
 
-def _lidar(env) -> np.ndarray:
-    return env.lidar_ranges() / env.lidar_range
+def _lidar(c) -> np.ndarray:
+    return c.lidar_ranges() / c.lidar_range
 
 
-def _position_batch(v) -> np.ndarray:
-    x0, y0, x1, y1 = v.scene.bounds
-    return np.stack([2 * (v.x - x0) / (x1 - x0) - 1, 2 * (v.y - y0) / (y1 - y0) - 1], axis=1)
-
-
-def _heading_batch(v) -> np.ndarray:
-    return np.stack([np.cos(v.heading), np.sin(v.heading)], axis=1)
-
-
-def _speed_batch(v) -> np.ndarray:
-    return (v.speed / v.v0)[:, None]
-
-
-def _curvature_batch(v) -> np.ndarray:
-    return (v.curvature / v.k_max)[:, None]
-
-
-def _speed_limit_batch(v) -> np.ndarray:
-    k = v.curvature
-    with np.errstate(divide="ignore"):
-        limit = np.where(k != 0.0, speed_limit(1.0 / np.abs(k), v.v0), v.v0)
-    return (limit / v.v0)[:, None]
-
-
-def _goal_batch(v) -> np.ndarray:
-    target = v.next_target()
-    c, s = np.cos(v.heading), np.sin(v.heading)
-    dx, dy = target[:, 0] - v.x, target[:, 1] - v.y
-    forward, left = c * dx + s * dy, -s * dx + c * dy
+def _frame(dx, dy, heading):
+    """An offset (dx, dy) in the robot frame: forward, left, distance, and the bearing's cos and sin."""
+    cos_h, sin_h = np.cos(heading), np.sin(heading)
+    forward, left = cos_h * dx + sin_h * dy, -sin_h * dx + cos_h * dy
     dist = np.hypot(forward, left)
     safe = np.where(dist > 0, dist, 1.0)
-    cb, sb = np.where(dist > 0, forward / safe, 1.0), np.where(dist > 0, left / safe, 0.0)
-    return np.stack([forward / v.diagonal, left / v.diagonal, dist / v.diagonal, cb, sb], axis=1)
+    return forward, left, dist, np.where(dist > 0, forward / safe, 1.0), np.where(dist > 0, left / safe, 0.0)
 
 
-def _lidar_batch(v) -> np.ndarray:
-    return v.lidar_ranges() / v.lidar_range
-
-
-def _route(env) -> tuple:
+def _route(c) -> np.ndarray:
     """The shortest route's next corner in the robot frame: its bearing's cos and sin, its distance / diagonal."""
-    st = env.state
-    corner = env.episode.distance_to_go.first_corner(st.x, st.y, min(st.stage, len(env.episode.targets) - 1))
-    return _bearing(corner[0] - st.x, corner[1] - st.y, st.heading, env.diagonal)
-
-
-def _bearing(dx, dy, heading, diagonal):
-    c, s = np.cos(heading), np.sin(heading)
-    forward, left = c * dx + s * dy, -s * dx + c * dy
-    dist = np.hypot(forward, left)
-    safe = np.where(dist > 0, dist, 1.0)
-    return np.where(dist > 0, forward / safe, 1.0), np.where(dist > 0, left / safe, 0.0), dist / diagonal
-
-
-def _route_batch(v) -> np.ndarray:
-    corner = v.route_corners()
-    return np.stack(_bearing(corner[:, 0] - v.x, corner[:, 1] - v.y, v.heading, v.diagonal), axis=1)
+    corner = c.route_corners()
+    _, _, dist, cb, sb = _frame(corner[:, 0] - c.x, corner[:, 1] - c.y, c.heading)
+    return np.stack([cb, sb, dist / c.diagonal], axis=1)
 
 
 def route_part() -> Part:
@@ -144,23 +96,30 @@ def route_part() -> Part:
     The issue that asked for a generalist allowed "the goal's bearing relative to the planner's first
     corner"; this is that corner, not the path: from it on the policy still has to find its way.
     """
-    return Part("route", 3, -1.0, 1.0, _route, _route_batch)
+    return Part("route", 3, -1.0, 1.0, _route)
 
 
 def default_parts(n_rays: int) -> list[Part]:
     """The parts of the observation, in the flat vector's order."""
     return [
-        Part("position", 2, -1.0, 1.0, _position, _position_batch),
-        Part("heading", 2, -1.0, 1.0, _heading, _heading_batch),
-        Part("speed", 1, 0.0, 1.0, _speed, _speed_batch),
-        Part("curvature", 1, -1.0, 1.0, _curvature, _curvature_batch),
-        Part("speed_limit", 1, 0.0, 1.0, _speed_limit, _speed_limit_batch),
-        Part("goal", 5, -1.0, 1.0, _goal, _goal_batch),
-        Part("lidar", n_rays, 0.0, 1.0, _lidar, _lidar_batch),
+        Part("position", 2, -1.0, 1.0, _position),
+        Part("heading", 2, -1.0, 1.0, _heading),
+        Part("speed", 1, 0.0, 1.0, _speed),
+        Part("curvature", 1, -1.0, 1.0, _curvature),
+        Part("speed_limit", 1, 0.0, 1.0, _speed_limit),
+        Part("goal", 5, -1.0, 1.0, _goal),
+        Part("lidar", n_rays, 0.0, 1.0, _lidar),
     ]
 
 
+#: The parts the compiled observation (:func:`sweeper_env.kernels.step.observe`) computes in one loop, in
+#: this order, when an observation starts with them (the route hint may follow); other parts come from their
+#: own batch functions.
+COMPILED_PARTS = {"position": _position, "heading": _heading, "speed": _speed, "curvature": _curvature,
+                  "speed_limit": _speed_limit, "goal": _goal, "lidar": _lidar}
 LAYOUTS = ("flat", "dict", "goal")
+#: Stands in for the route corners where the compiled observation has no route hint to compute.
+_NO_CORNERS = np.zeros((1, 2))
 #: Parts that depend on where the goal is: a goal-conditioned layout leaves them out of "observation".
 GOAL_PARTS = ("goal", "route")
 
@@ -184,6 +143,13 @@ class Observation:
         self.high = np.concatenate([np.full(p.size, p.high) for p in parts] or [np.zeros(0)])
         ends = np.cumsum([p.size for p in parts]).tolist()
         self._slices = [slice(e - p.size, e) for p, e in zip(parts, ends)]
+        names = list(COMPILED_PARTS)
+        head = [p.name for p in parts[:len(names)]] == names and all(p.batch is COMPILED_PARTS[p.name] for p in parts[:len(names)])
+        #: how many leading parts the compiled loop computes (0: none; the route hint may be the last of them)
+        self.compiled_parts = 0
+        if head and kernels.AVAILABLE:
+            route = len(parts) > len(names) and parts[len(names)].name == "route" and parts[len(names)].batch is _route
+            self.compiled_parts = len(names) + int(route)
         if layout == "flat":
             self.space = spaces.Box(self.low.astype(np.float32), self.high.astype(np.float32), dtype=np.float32)
         elif layout == "dict":  # a sequence keeps the order (a plain dict would be sorted by key)
@@ -196,33 +162,44 @@ class Observation:
                 ("observation", spaces.Box(self.low[self._kept].astype(np.float32), self.high[self._kept].astype(np.float32), dtype=np.float32)),
                 ("achieved_goal", goal), ("desired_goal", goal)])
 
-    def observe(self, env):
-        # one buffer and one clip for the whole vector: per-part array calls cost more than the parts
-        flat = np.empty(self.size)
-        for p, s in zip(self.parts, self._slices):
-            flat[s] = p.values(env)
-        np.clip(flat, self.low, self.high, out=flat)
-        flat = flat.astype(np.float32)
-        if self.layout == "dict":
-            return {p.name: flat[s] for p, s in zip(self.parts, self._slices)}
-        if self.layout == "goal":
-            achieved, desired = env.goal_pair()
-            return {"observation": flat[self._kept], "achieved_goal": achieved, "desired_goal": desired}
-        return flat
-
-    def observe_batch(self, venv):
-        """The observations of every robot of a vector env, stacked (N, size) (or a dict of such)."""
-        flat = np.empty((venv.num_envs, self.size))
-        for p, s in zip(self.parts, self._slices):
-            flat[:, s] = p.batch(venv)
-        np.clip(flat, self.low, self.high, out=flat)
-        flat = flat.astype(np.float32)
+    def observe(self, core):
+        """The observations of every robot of ``core``, stacked (N, size) (or a dict of such)."""
+        if self.compiled_parts and core.compiled:
+            flat = self._observe_compiled(core)
+        else:
+            # one buffer and one clip for all parts: per-part array calls cost more than the parts
+            flat = np.empty((core.n, self.size))
+            for p, s in zip(self.parts, self._slices):
+                flat[:, s] = p.batch(core)
+            np.clip(flat, self.low, self.high, out=flat)
+            flat = flat.astype(np.float32)
         if self.layout == "dict":
             return {p.name: flat[:, s] for p, s in zip(self.parts, self._slices)}
         if self.layout == "goal":
-            achieved, desired = venv.goal_pair()
+            achieved, desired = core.goal_pair()
             return {"observation": flat[:, self._kept], "achieved_goal": achieved, "desired_goal": desired}
         return flat
+
+    def _observe_compiled(self, core) -> np.ndarray:
+        """The flat observations, the leading default parts from one compiled loop (the same arithmetic as
+        their batch functions), any others from theirs."""
+        from sweeper_env.kernels import step as ks
+
+        cfg = core.config
+        route = self.compiled_parts > len(COMPILED_PARTS)
+        out = np.empty((core.n, self.size), np.float32)
+        ks.observe(core.state_f, core.state_i, core.targets, core.n_targets, core.route_corners() if route else _NO_CORNERS,
+                   route, ray_offsets(cfg.n_rays, cfg.lidar_fov), core.params, *core.world.lidar_arrays, self.low,
+                   self.high, np.empty((3, cfg.n_rays)), out)
+        for p, s in zip(self.parts[self.compiled_parts:], self._slices[self.compiled_parts:]):
+            out[:, s] = np.clip(p.batch(core), self.low[s], self.high[s])
+        return out
+
+    def row(self, batch, i: int = 0):
+        """Robot ``i``'s observation out of a batched one (what a single env returns)."""
+        if isinstance(batch, dict):
+            return {k: v[i] for k, v in batch.items()}
+        return batch[i]
 
     def index(self, name: str) -> slice:
         """Where part ``name`` sits in the flat vector."""

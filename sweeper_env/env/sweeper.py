@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-from functools import lru_cache
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -11,27 +9,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sweeper_env import geometry
-from sweeper_env.env import optimum
-from sweeper_env.env.episode import Command, Episode, Motion, RobotState, episode_summary
-from sweeper_env.env.observation import Observation, default_parts, goal_scale, route_part
-from sweeper_env.pieces import Line, inside_bounds, motion_piece
-from sweeper_env.planner import PlanningError, planner_for
-from sweeper_env.planner.potential import TourPotential
-from sweeper_env.robot import integrate, speed_limit
-from sweeper_env.scene import Scene, SceneError, default_scene, load_scene
-from sweeper_env.tasks import get_task, task_points
-from sweeper_env.world import World, ray_offsets
+from sweeper_env.env.config import EnvConfig
+from sweeper_env.env.core import CAUSES, SweeperCore
+from sweeper_env.env.episode import Episode, RobotState
+from sweeper_env.env.observation import Observation, default_parts, route_part
+from sweeper_env.env.rules import STRAIGHT
+from sweeper_env.scene import Scene
+from sweeper_env.world import ray_offsets
 
-#: Starts and goals of the random task are at least this far apart.
-MIN_RANDOM_SEPARATION = 50.0
-#: Tries before random-task sampling gives up on a scene (it then names the scene's problem).
-MAX_DRAWS = 1000
-#: Random points are drawn (and checked) this many at a time.
-DRAW_BLOCK = 8
-#: A curvature action smaller than this is straight: radii beyond 10 / STRAIGHT = 1e7 would only be float
-#: noise (a policy's 1e-15), and distances to an arc of radius 1e14 cannot be computed to the clearance.
-STRAIGHT = 1e-6
+__all__ = ["SweeperEnv", "STRAIGHT"]
 
 
 class SweeperEnv(gym.Env):
@@ -155,84 +141,70 @@ class SweeperEnv(gym.Env):
         max_episode_steps: int | None = None,
         route_hint: bool = False,
     ):
-        self.task = get_task(task)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; use one of {self.metadata['render_modes']}")
-        for name, value in (("control_period", control_period), ("lidar_range", lidar_range),
-                            ("goal_tolerance", goal_tolerance), ("field_spacing", field_spacing)):
-            _require_number(name, value, positive=True)
-        _require_number("time_limit_factor", time_limit_factor, minimum=1.0)
-        _require_number("shaping", shaping)
-        _require_number("near_penalty", near_penalty, minimum=0.0)
-        _require_number("near_margin", near_margin, positive=True)
-        _require_number("safety_margin", safety_margin, minimum=0.0)
-        _require_number("lidar_fov_deg", lidar_fov_deg, positive=True)
-        if lidar_fov_deg > 360:
-            raise ValueError(f"lidar_fov_deg must be in (0, 360], got {lidar_fov_deg!r}")
-        if goal_tolerance >= MIN_RANDOM_SEPARATION:
-            raise ValueError(f"goal_tolerance must be below {MIN_RANDOM_SEPARATION:g}, got {goal_tolerance!r}")
-        if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
-            raise ValueError(f"n_rays must be a non-negative integer, got {n_rays!r}")
-        for name, value in (("terminate_on_violation", terminate_on_violation), ("speed_limiter", speed_limiter),
-                            ("route_hint", route_hint)):
-            if not isinstance(value, (bool, np.bool_)):
-                raise ValueError(f"{name} must be True or False, got {value!r}")
-        if isinstance(start_heading, (tuple, list)):
-            start_heading = _heading_interval(start_heading)
-        elif not (start_heading is None or start_heading == "random"):
-            _require_number("start_heading", start_heading, what="None, 'random', (lo, hi) or a heading in radians")
-        if penalty is not None:
-            _require_number("penalty", penalty, minimum=0.0)
-        if optimal_time not in ("fastest", "shortest"):
-            raise ValueError(f"optimal_time must be 'fastest' or 'shortest', got {optimal_time!r}")
-        if max_episode_steps is not None and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
-            raise ValueError(f"max_episode_steps must be None or a positive integer, got {max_episode_steps!r}")
-
-        self.scene = load_scene(scene) if isinstance(scene, (str, FilePath)) else (scene or default_scene())
-        if not isinstance(self.scene, Scene):
-            raise ValueError(f"scene must be a Scene, a scene file path or None, got {type(scene).__name__}")
+        # every option is validated once, into the config the core and the vector env share
+        self.config = cfg = EnvConfig(
+            task=task, scene=scene, obs_mode=obs_mode, render_mode=render_mode, control_period=control_period,
+            n_rays=n_rays, lidar_range=lidar_range, lidar_fov_deg=lidar_fov_deg, goal_tolerance=goal_tolerance,
+            time_limit_factor=time_limit_factor, terminate_on_violation=terminate_on_violation,
+            speed_limiter=speed_limiter, start_heading=start_heading, shaping=shaping, penalty=penalty,
+            near_penalty=near_penalty, near_margin=near_margin, safety_margin=safety_margin,
+            field_spacing=field_spacing, optimal_time=optimal_time, max_episode_steps=max_episode_steps,
+            route_hint=route_hint)
         self.render_mode = render_mode
-        self.dt = float(control_period)
-        self.n_rays = int(n_rays)
-        self.lidar_range = float(lidar_range)
-        self.lidar_fov = math.radians(lidar_fov_deg)
-        self.goal_tolerance = float(goal_tolerance)
-        self.time_limit_factor = float(time_limit_factor)
-        self.terminate_on_violation = bool(terminate_on_violation)
-        self.speed_limiter = bool(speed_limiter)
-        self.start_heading = ("random" if self.task.random else None) if start_heading is None else start_heading
-        self.shaping = float(shaping)
-        self.penalty = None if penalty is None else float(penalty)
-        self.near_penalty, self.near_margin = float(near_penalty), float(near_margin)
-        self.safety_margin = float(safety_margin)
-        self.field_spacing = float(field_spacing)
-        self.optimal_time_kind = optimal_time
-        # the registered ids pass their TimeLimit's step count here too, so the env truncates at that same
-        # step itself, and the info carries the episode's summary (Gymnasium's TimeLimit adds none)
-        self.max_episode_steps = math.inf if max_episode_steps is None else int(max_episode_steps)
-        self.v0 = self.scene.max_speed
-        self.k_max = 1.0 / self.scene.min_turn_radius
-        # a U-turn at the tightest legal radius and speed: the time limit's allowance for a start heading
-        self._u_turn = math.pi * self.scene.min_turn_radius / speed_limit(float(self.scene.min_turn_radius), self.v0)
-        x0, y0, x1, y1 = self.scene.bounds
-        self.diagonal = math.hypot(x1 - x0, y1 - y0)
-        #: what the episode counts as a collision: a motion closer than this to an obstacle
-        self.clearance_limit = self.scene.clearance + self.safety_margin
-        self.planner = planner_for(self.scene)
-        self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
+        self.core = SweeperCore(cfg, 1)
+        self.task, self.scene, self.world = cfg.task_spec, cfg.scene, self.core.world
+        self.planner = self.core.sampler.planner
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-        self.route_hint = bool(route_hint)
-        self.observation = Observation(default_parts(self.n_rays) + ([route_part()] if self.route_hint else []), obs_mode)
-        self._goal_scale = goal_scale(self.scene.bounds)
-        if obs_mode == "goal":
-            self.compute_reward = self.goal_reward
+        self.observation = observation_of(cfg)
         self.observation_space = self.observation.space
-        self.world: World | None = None
+        if cfg.obs_mode == "goal":
+            self.compute_reward = self.goal_reward
         self._episode: Episode | None = None
-        self._state: RobotState | None = None
-        self._potential = 0.0
+        self._done = False
         self._trail: list[tuple[float, float]] = []
         self._renderer = None
+
+    # -- the options, by the names agents and older code read ---------------------------------------------
+
+    @property
+    def dt(self) -> float:
+        return self.config.dt
+
+    @property
+    def v0(self) -> float:
+        return self.config.v0
+
+    @property
+    def k_max(self) -> float:
+        return self.config.k_max
+
+    @property
+    def n_rays(self) -> int:
+        return self.config.n_rays
+
+    @property
+    def lidar_range(self) -> float:
+        return self.config.lidar_range
+
+    @property
+    def goal_tolerance(self) -> float:
+        return self.config.goal_tolerance
+
+    @property
+    def time_limit_factor(self) -> float:
+        return self.config.time_limit_factor
+
+    @property
+    def terminate_on_violation(self) -> bool:
+        return self.config.terminate_on_violation
+
+    @property
+    def speed_limiter(self) -> bool:
+        return self.config.speed_limiter
+
+    @property
+    def diagonal(self) -> float:
+        return self.config.diagonal
 
     # -- read-only views for agents, renderers and evaluation --------------------------------------------
 
@@ -245,15 +217,19 @@ class SweeperEnv(gym.Env):
 
     @property
     def state(self) -> RobotState:
-        """The robot's state now (a copy would cost a step; treat it as read-only)."""
-        if self._state is None:
+        """The robot's state now, as a value (changing it changes nothing)."""
+        if self._episode is None:
             raise RuntimeError("no episode yet: call reset()")
-        return self._state
+        st = self.core.robot_state(0)
+        st.done = self._done
+        return st
 
     @property
     def pose(self) -> tuple[float, float, float]:
         """(x, y, heading in radians) of the robot now."""
-        return self.state.x, self.state.y, self.state.heading
+        self.episode  # noqa: B018  (raises before the first reset)
+        c = self.core
+        return float(c.x[0]), float(c.y[0]), float(c.heading[0])
 
     @property
     def trail(self) -> list[tuple[float, float]]:
@@ -268,14 +244,12 @@ class SweeperEnv(gym.Env):
     @property
     def lidar_geometry(self) -> tuple[np.ndarray, float]:
         """(ray angles relative to the heading, range) of the lidar."""
-        return ray_offsets(self.n_rays, self.lidar_fov), self.lidar_range
+        return ray_offsets(self.config.n_rays, self.config.lidar_fov), self.config.lidar_range
 
     def goal_pair(self) -> tuple[np.ndarray, np.ndarray]:
         """(achieved goal, desired goal) of the goal layout: the position and the next target, scaled."""
-        centre, half = self._goal_scale
-        st = self.state
-        target = self.episode.targets[min(st.stage, len(self.episode.targets) - 1)]
-        return (np.array([st.x, st.y]) - centre) / half, (np.asarray(target, float) - centre) / half
+        achieved, desired = self.core.goal_pair()
+        return achieved[0], desired[0]
 
     def goal_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
         """The goal layout's reward, for any batch of (achieved, desired) pairs (HER relabels with it;
@@ -283,271 +257,66 @@ class SweeperEnv(gym.Env):
         0 where the achieved point is within ``goal_tolerance`` of the desired one, else -control_period
         (time spent), minus the penalty where ``info`` says the step broke a rule (``cost`` > 0) and
         violations end episodes. ``info`` is a dict, or a sequence of dicts, one per pair."""
-        achieved, desired = np.asarray(achieved_goal, float), np.asarray(desired_goal, float)
-        distance = np.linalg.norm(achieved - desired, axis=-1) * self._goal_scale[1]
-        reward = np.where(distance <= self.goal_tolerance + 1e-9, 0.0, -self.dt)
+        achieved = np.asarray(achieved_goal, float)
         infos = [info] if isinstance(info, dict) else list(info) if info is not None else []
-        if self.terminate_on_violation and infos and len(infos) == reward.size:
-            cost = np.array([i.get("cost", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(reward.shape)
-            penalty = np.array([i.get("penalty", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(reward.shape)
-            reward = reward - np.where(cost > 0, penalty, 0.0)
-        return reward
+        shape = achieved.shape[:-1]
+        cost = penalty = None
+        if infos and len(infos) == int(np.prod(shape)):
+            cost = np.array([i.get("cost", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(shape)
+            penalty = np.array([i.get("penalty", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(shape)
+        return self.core.goal_reward(achieved, desired_goal, cost, penalty)
 
     def lidar_ranges(self) -> np.ndarray:
         """Ranges (n_rays,) to the first obstacle or wall along each ray from the robot's pose."""
-        st = self.state
-        return self.world.lidar(st.x, st.y, st.heading, self.n_rays, self.lidar_range, self.lidar_fov,
-                                outside=st.clearance >= 0)
+        return self.core.lidar_ranges()[0]
 
     # -- episode --------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        self.new_episode(seed=seed, options=options)
-        start = self._episode.start
-        x, y = float(start[0]), float(start[1])
-        here = self.world.clearance(x, y)
-        self._state = RobotState(x, y, self._episode.heading, clearance=here, min_clearance=here)
-        # gym.make's TimeLimit truncates at the registered max_episode_steps; truncating here at the same
-        # step carries the episode's summary along (TimeLimit itself adds none)
-        self._potential = self._episode.distance_to_go.at(x, y, 0)
+        ep = self.core.start([0], [self.draw_episode(seed, options)])[0]
+        self._episode, self._done = ep, False
+        x, y = float(ep.start[0]), float(ep.start[1])
         self._trail = [(x, y)]
-        info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": self._state.min_clearance, "cost": 0.0,
-                "start": (x, y), "start_heading": self._episode.heading, "goal": tuple(self._episode.goal),
-                "start_distance": self._episode.start_distance}
+        info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": float(self.core.here[0]), "cost": 0.0,
+                "start": (x, y), "start_heading": ep.heading, "goal": tuple(ep.goal), "start_distance": ep.start_distance}
         if self.render_mode == "human":
             self.render()
-        return self.observation.observe(self), info
-
-    def new_episode(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Episode:
-        """Seed (if given) and draw the next episode, without placing the robot or observing: what reset
-        does first. A batched stepper (:class:`SweeperVectorEnv`) uses its two halves,
-        :meth:`draw_episode` and :meth:`finish_episode`, to build many episodes' potentials at once."""
-        self._episode = self.finish_episode(self.draw_episode(seed, options))
-        return self._episode
+        return self.observation.row(self.observation.observe(self.core)), info
 
     def draw_episode(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple:
-        """Seed (if given) and draw the next episode's points and start heading: (points, heading, source)."""
+        """Seed (if given) and draw the next episode's points and start heading: (points, heading, source),
+        what reset does first."""
         super().reset(seed=seed)
-        if self.world is None:
-            self.world = self.new_world()  # static obstacles: nothing in the world changes between episodes
-        options = dict(options or {})
-        unknown = set(options) - {"start", "heading", "goal"}
-        if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; use 'start', 'heading', 'goal'")
-        points = list(self.task_points) if self.task_points is not None else None
-        start = self.scene.check_point(options["start"], "start") if "start" in options else None
-        goal = self.scene.check_point(options["goal"], "goal") if "goal" in options else None
-        if points is None:
-            points = self._random_points(start, goal)
-        else:
-            points[0] = points[0] if start is None else start
-            points[-1] = points[-1] if goal is None else goal
-        if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
-            raise ValueError(f"start and goal coincide at {tuple(points[0])}")
-        heading = options.get("heading", self.start_heading)
-        if isinstance(heading, (tuple, list)):  # an interval, the env's own or a reset option's
-            heading, source = self._heading_within(points, _heading_interval(heading), redraw_start=self.task.random and start is None,
-                                                   goal=goal), "random"
-        elif heading == "random":
-            heading, source = self._random_heading(points[0]), "random"
-        elif heading is None:
-            heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
-        else:
-            _require_number("reset option 'heading'", heading, what="a heading in radians or 'random'")
-            heading, source = math.remainder(float(heading), 2 * math.pi), "given"
-            try:  # a heading someone chose must have a path; drawn ones are checked cheaply (see below)
-                optimum.shortest(self.scene, points, heading)
-            except PlanningError as exc:
-                raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        return points, heading, source
+        return self.core.sampler.draw(self.np_random, options)
 
-    def finish_episode(self, drawn: tuple, potential: TourPotential | None = None) -> Episode:
-        """The Episode of drawn (points, heading, source), with its shaping potential (built here unless
-        given), time limit and penalty."""
-        points, heading, source = drawn
-        potential = potential or self.shared_potential(points) or self.new_potential(points)
-        start_distance = potential.at(points[0][0], points[0][1], 0)
-        time_limit = self.time_limit_factor * start_distance / self.v0 + self._u_turn
-        # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
-        # at most d0/v0 - penalty, so every success beats every failure from the same start.
-        penalty = self.penalty if self.penalty is not None else time_limit + 1.0
-        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance)
-
-    def shared_potential(self, points: list[np.ndarray]) -> TourPotential | None:
-        """The fixed task's potential, shared by all its episodes, when ``points`` are the task's own."""
-        if self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points)):
-            key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
-            return _task_potential(self.scene, key, self.field_spacing)
-        return None
-
-    def new_world(self) -> World:
-        """The scene's Pymunk world, measuring motions exactly as far as the near band reaches."""
-        return World(self.scene, near=self.safety_margin + self.near_margin)
-
-    def new_potential(self, points: list[np.ndarray], legs: list | None = None) -> TourPotential:
-        """A potential of its own for drawn (or moved) points: a few tenths of a millisecond to build (its
-        targets' ``legs`` may come prebuilt, many at once); the grid behind it is the scene's, shared."""
-        key = tuple(map(tuple, np.round(np.asarray(points, float), 12)))
-        return TourPotential(planner_for(self.scene).departures(self.field_spacing), points, _leg_lengths(self.scene, key), legs)
-
-    def _random_points(self, start, goal) -> list[np.ndarray]:
-        """The random task's start and goal: those given, the others drawn uniformly among legal points,
-        at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are)."""
-        if start is not None and goal is not None:
-            return [start, goal]
-        lo, hi = self.scene.bounds[:2], self.scene.bounds[2:]
-        for _ in range(MAX_DRAWS // DRAW_BLOCK):
-            # candidates come a block at a time: one clearance query for the block, taken in order
-            block = self.np_random.uniform(lo, hi, (DRAW_BLOCK, 2))
-            for p in block[self.scene.clearance_at(block) >= self.clearance_limit]:
-                if start is None and goal is None:
-                    start = p  # the first legal point is the start; the goal is drawn next
-                elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
-                    return [start, p] if goal is None else [p, goal]
-        raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
-                         f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {self.clearance_limit:g}?")
-
-    def _heading_within(self, points: list, interval: tuple[float, float], redraw_start: bool, goal) -> float:
-        """A random heading in ``interval`` from ``points[0]``; where a drawn start has none (an obstacle ahead
-        across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
-        tries = DRAW_BLOCK if redraw_start else 1
-        for attempt in range(tries):
-            try:
-                return self._random_heading(points[0], interval)
-            except SceneError:
-                if attempt == tries - 1:
-                    raise
-                points[:] = self._random_points(None, goal)
-
-    def _random_heading(self, start: np.ndarray, interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
-        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal.
-
-        A full path check would cost a shortest-path query per draw (2 ms); this one costs a swept-disc
-        query, and on the CUMCM scene 1 heading in 1,000 that pass it has no legal path (the episode then
-        reports no optimum).
-        """
-        for _ in range(MAX_DRAWS):
-            h = math.remainder(float(self.np_random.uniform(*interval)), 2 * math.pi)
-            end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
-            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= self.clearance_limit:
-                return h
-        within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
-        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line "
-                         f"({MAX_DRAWS} draws)")
-
-    # -- step: action -> motion -> state -> reward -> termination -> info ------------------------------
+    # -- step: the core's, for one robot ---------------------------------------------------------------
 
     def step(self, action):
-        st = self.state
-        if st.done:
+        if self._episode is None:
+            raise RuntimeError("no episode yet: call reset()")
+        if self._done:
             raise RuntimeError("step() after the episode ended (terminated or truncated): call reset() first")
-        aimed = self.episode.targets[st.stage]  # the goal this step drives at (HER's desired goal)
-        motion = self._simulate(self._apply_action(action))
-        reached_goal = self._advance(motion)
-        terms = self._reward_terms(motion, reached_goal)
-        terminated, truncated, cause = self._termination(motion, reached_goal)
-        if cause is not None and cause not in ("goal", "time_limit"):
-            terms["penalty"] = -self.episode.penalty
-        st.done = terminated or truncated
-        info = self._info(motion, terms, cause)
+        s = self.core.step(_checked(action))
+        terminated, truncated = bool(s.terminated[0]), bool(s.truncated[0])
+        self._done = terminated or truncated
+        c = self.core
+        self._trail.append((float(c.x[0]), float(c.y[0])))
+        info = {"elapsed_time": float(c.time[0]), "distance": float(c.distance[0]), "clearance": float(c.here[0]),
+                "speed": float(s.speed[0]), "speed_limit": float(s.limit[0]), "speed_limited": bool(s.limited[0]),
+                "cost": float(s.cost[0]), "reward_terms": {k: float(v[0]) for k, v in s.terms.items()},
+                "stage": int(c.stage[0]), "is_success": False}
+        cause = CAUSES[int(s.cause[0])]
+        if cause is not None:
+            info.update(c.summary(0, cause))
         if self.render_mode == "human":
             self.render()
-        obs = self.observation.observe(self)
+        obs = self.observation.row(self.observation.observe(c))
         if self.observation.layout == "goal":  # the sparse reward HER recomputes: (achieved next, desired now)
-            info["penalty"] = self.episode.penalty
-            centre, half = self._goal_scale
-            desired = (np.asarray(aimed, float) - centre) / half
+            info["penalty"] = self._episode.penalty
+            centre, half = c.rows.goal_scale
+            desired = (s.aimed[0] - centre) / half
             return obs, float(self.goal_reward(obs["achieved_goal"], desired, info)), terminated, truncated, info
-        return obs, float(sum(terms.values())), terminated, truncated, info
-
-    def _apply_action(self, action) -> Command:
-        """Decode (speed, curvature) from [-1, 1]^2 and apply the rollover limit (or the limiter)."""
-        a0, a1 = _decode(action)
-        speed = (a0 + 1.0) * 0.5 * self.v0
-        curvature = a1 * self.k_max
-        limit = speed_limit(1.0 / abs(float(curvature)), self.v0) if curvature != 0.0 else self.v0
-        rollover = speed > limit * (1.0 + 1e-9)
-        if rollover and self.speed_limiter:
-            return Command(limit, curvature, limit, True, False)
-        return Command(speed, curvature, limit, False, rollover)
-
-    def _simulate(self, cmd: Command) -> Motion:
-        """Drive the command for one period, stopping where the next target is reached; check the motion."""
-        st = self.state
-        length = cmd.speed * self.dt
-        target = self.episode.targets[st.stage]
-        reach = geometry.first_within((st.x, st.y), st.heading, cmd.curvature, length, target, self.goal_tolerance)
-        moved = length if reach is None else reach
-        piece = motion_piece(st.x, st.y, st.heading, cmd.curvature, moved)
-        clearance = self.world.motion_clearance(piece) if piece is not None else math.inf
-        elapsed = moved / cmd.speed if cmd.speed > 0 else self.dt
-        end = integrate(st.x, st.y, st.heading, cmd.speed, cmd.curvature, elapsed) if cmd.speed > 0 else (st.x, st.y, st.heading)
-        return Motion(cmd, piece, moved, elapsed, clearance, reach is not None,
-                      collision=clearance < self.clearance_limit - 1e-9,
-                      out_of_bounds=piece is not None and not inside_bounds(piece, self.scene.bounds), end=end)
-
-    def _advance(self, motion: Motion) -> bool:
-        """Move the robot and book the step; returns whether the last target was reached."""
-        st = self.state
-        st.steps += 1
-        st.x, st.y, st.heading = motion.end
-        st.speed, st.curvature = motion.command.speed, motion.command.curvature
-        st.time += motion.elapsed
-        st.distance += motion.moved
-        st.clearance = self.world.clearance(st.x, st.y)
-        st.min_clearance = min(st.min_clearance, st.clearance, motion.clearance)
-        st.cost += motion.cost
-        self._trail.append((st.x, st.y))
-        if motion.reached and not (motion.violation and self.terminate_on_violation):
-            st.stage += 1
-        return st.stage == len(self.episode.targets)
-
-    def _reward_terms(self, motion: Motion, reached_goal: bool) -> dict[str, float]:
-        """Named reward terms: time spent, potential-based shaping (the penalty is set on termination)."""
-        st = self.state
-        if reached_goal:
-            potential = 0.0
-        else:
-            potential = self.episode.distance_to_go.at(st.x, st.y, min(st.stage, len(self.episode.targets) - 1))
-            if not math.isfinite(potential):  # inside a margin there is no path: never reward that
-                potential = self._potential + motion.moved
-        terms = {"time": -motion.elapsed, "shaping": self.shaping * (self._potential - potential) / self.v0,
-                 "near": -self.near_cost(motion.clearance, motion.elapsed), "penalty": 0.0}
-        self._potential = potential
-        return terms
-
-    def near_cost(self, clearance, elapsed):
-        """``near_penalty`` x time x how deep a step's swept clearance reaches into the ``near_margin`` band
-        (scalars or arrays; 0 with ``near_penalty`` 0 or an infinite clearance)."""
-        if self.near_penalty == 0.0:  # the default: nothing to compute on every step
-            return 0.0 if np.ndim(elapsed) == 0 else np.zeros(np.shape(elapsed))
-        depth = np.clip(1.0 - (np.asarray(clearance, float) - self.clearance_limit) / self.near_margin, 0.0, 1.0)
-        cost = self.near_penalty * np.asarray(elapsed, float) * depth
-        return float(cost) if np.ndim(cost) == 0 else cost
-
-    def _termination(self, motion: Motion, reached_goal: bool) -> tuple[bool, bool, str | None]:
-        """(terminated, truncated, cause); cause None while the episode goes on."""
-        if motion.violation and self.terminate_on_violation:
-            cause = "collision" if motion.collision else ("rollover" if motion.command.rollover else "out_of_bounds")
-            return True, False, cause
-        if reached_goal:
-            return True, False, "goal"
-        if self.state.time >= self.episode.time_limit - 1e-9 or self.state.steps >= self.max_episode_steps:
-            return False, True, "time_limit"
-        return False, False, None
-
-    def _info(self, motion: Motion, terms: dict, cause: str | None) -> dict:
-        st = self.state
-        cmd = motion.command
-        info = {"elapsed_time": st.time, "distance": st.distance, "clearance": st.clearance, "speed": cmd.speed,
-                "speed_limit": float(cmd.limit), "speed_limited": cmd.limited, "cost": motion.cost,
-                "reward_terms": terms, "stage": st.stage, "is_success": False}
-        if cause is not None:
-            info.update(self._summary(cause))
-        return info
-
-    def _summary(self, cause: str) -> dict:
-        return episode_summary(self.state, self.episode, cause, self.optimal_time_kind)
+        return obs, float(s.reward[0]), terminated, truncated, info
 
     # -- rendering ------------------------------------------------------------------------------------
 
@@ -572,51 +341,18 @@ class SweeperEnv(gym.Env):
         return state
 
 
-def _require_number(name: str, value, positive: bool = False, minimum: float | None = None, what: str | None = None):
-    """Refuse anything but a finite real number (bools and strings included), naming the option."""
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
-    ok = ok and math.isfinite(float(value))
-    if ok and positive:
-        ok = value > 0
-    if ok and minimum is not None:
-        ok = value >= minimum
-    if not ok:
-        want = what or ("a positive number" if positive else f"a number >= {minimum:g}" if minimum is not None else "a finite number")
-        raise ValueError(f"{name} must be {want}, got {value!r}")
+def observation_of(config: EnvConfig) -> Observation:
+    """The observation of a configuration: the default parts, and the route hint where asked for."""
+    return Observation(default_parts(config.n_rays) + ([route_part()] if config.route_hint else []), config.obs_mode)
 
 
-def _decode(action) -> tuple[float, float]:
-    """The two action entries as floats; refuses anything else (wrong size, NaN, complex, text, bools)."""
+def _checked(action) -> np.ndarray:
+    """The action as a (1, 2) float array; refuses anything but 2 finite reals (wrong size, NaN, complex,
+    text, bools). Clipping and straightening are the core's."""
     a = np.asarray(action)
     if a.dtype.kind not in "fiu" or a.size != 2:
         raise ValueError(f"action must be 2 real numbers (speed, curvature), got {action!r}")
-    a0, a1 = (float(v) for v in a.ravel())
-    if not (math.isfinite(a0) and math.isfinite(a1)):
+    a = a.astype(np.float64).reshape(1, 2)
+    if not np.isfinite(a).all():
         raise ValueError(f"action must be finite, got {action!r}")
-    a1 = 0.0 if abs(a1) < STRAIGHT else a1
-    return min(max(a0, -1.0), 1.0), min(max(a1, -1.0), 1.0)
-
-
-@lru_cache(maxsize=64)
-def _leg_lengths(scene: Scene, points: tuple) -> list[float]:
-    """Shortest heading-free lengths of a tour's legs after the first (what is left once a leg is done)."""
-    pts = [np.array(p) for p in points]
-    return [planner_for(scene).shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
-
-
-@lru_cache(maxsize=16)
-def _task_potential(scene: Scene, points: tuple, spacing: float) -> TourPotential:
-    """A fixed task's potential, shared by its environments (its grid values fill in as they are visited)."""
-    return TourPotential(planner_for(scene).departures(spacing), [np.array(p) for p in points], _leg_lengths(scene, points))
-
-
-def _heading_interval(value) -> tuple[float, float]:
-    """A ``start_heading`` interval (lo, hi) of radians as floats, lo < hi <= lo + 2 pi; refused otherwise."""
-    if len(value) != 2:
-        raise ValueError(f"start_heading as an interval is (lo, hi) in radians, got {value!r}")
-    for x in value:
-        _require_number("start_heading", x, what="(lo, hi) of finite radians")
-    lo, hi = float(value[0]), float(value[1])
-    if not lo < hi <= lo + 2 * math.pi:
-        raise ValueError(f"start_heading (lo, hi) needs lo < hi <= lo + 2 pi, got {value!r}")
-    return lo, hi
+    return a

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import math
 from dataclasses import dataclass
 from functools import lru_cache
@@ -118,7 +120,8 @@ class Planner:
         heading_rad, arcs_per_turn = _heading(heading_rad), _arcs(arcs_per_turn)
         if np.hypot(*(g - s)) < 1e-9:
             raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
-        path = fastest_path(self.graph, s, g, heading_rad, arcs_per_turn)
+        with one_blas_thread():
+            path = fastest_path(self.graph, s, g, heading_rad, arcs_per_turn)
         if path is None:
             raise PlanningError(self._no_path(s, g, heading_rad))
         return path
@@ -129,7 +132,8 @@ class Planner:
         tour = self.tour(points, heading_rad)
         pts = self._waypoints(points)
         turns = turns_from_path(tour, self.graph, heading_rad, waypoints=pts[1:-1])
-        path = optimise_route(self.scene, pts[0], pts[-1], turns, heading_rad, arcs_per_turn, waypoints=pts[1:-1])
+        with one_blas_thread():
+            path = optimise_route(self.scene, pts[0], pts[-1], turns, heading_rad, arcs_per_turn, waypoints=pts[1:-1])
         if path is None or path.duration(self.scene.max_speed) >= tour.duration(self.scene.max_speed):
             return tour
         return path.merged()
@@ -155,6 +159,26 @@ class Planner:
         pts = self._waypoints(points, "a tour's distance-to-go")
         later = [self.shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
         return TourPotential(self.departures(spacing), pts, later)
+
+
+#: The BLAS libraries' thread controller (threadpoolctl), made at the first optimisation; False without it.
+_blas = None
+
+
+def one_blas_thread():
+    """A context in which BLAS and LAPACK run on one thread: the optimiser's matrices are a few dozen wide,
+    and the threads OpenBLAS starts for them spin while they wait, which made an optimisation 10x slower
+    on a machine that is busy (training, say) than on a quiet one."""
+    global _blas
+    if _blas is None:
+        try:
+            import scipy.optimize  # noqa: F401  (loads scipy's own BLAS first, so the controller sees it)
+            from threadpoolctl import ThreadpoolController
+
+            _blas = ThreadpoolController()
+        except ImportError:
+            _blas = False
+    return _blas.limit(limits=1, user_api="blas") if _blas else contextlib.nullcontext()
 
 
 def _real(value) -> bool:

@@ -180,22 +180,31 @@ class GoalPotential:
     batched clearance check each.
     """
 
-    def __init__(self, departures: Departures, goal: np.ndarray, _legs: tuple | None = None):
+    def __init__(self, departures: Departures, goal: np.ndarray, _legs: tuple | None = None,
+                 storage: tuple[np.ndarray, np.ndarray] | None = None):
+        """``storage``: (values (P,), first (P, 2)) arrays to keep the grid in, all NaN (a row of a pool that
+        many potentials gather from); by default the potential allocates its own."""
         self.dep = departures
         self.graph = departures.graph
         self.scene = self.graph.scene
         self.goal = np.asarray(goal, float)
         self.spacing = departures.spacing
         self.shape = departures.shape
-        self.values = np.full(self.shape[0] * self.shape[1], np.nan)
-        # per grid point, where its shortest route first touches a clearance circle (or the goal itself)
-        self.first = np.full((self.shape[0] * self.shape[1], 2), np.nan)
+        points = self.shape[0] * self.shape[1]
+        if storage is None:
+            storage = np.full(points, np.nan), np.full((points, 2), np.nan)
+        # per grid point: the exact distance-to-go, and where its shortest route first touches a clearance
+        # circle (or the goal itself)
+        self.values, self.first = storage
         self.node_to_goal, self.leg_key, self.leg_line = _legs if _legs is not None else _last_legs(departures, self.goal[None])[0]
 
     @classmethod
-    def many(cls, departures: Departures, goals: np.ndarray) -> list["GoalPotential"]:
-        """The potentials of ``goals`` (K, 2), their last legs checked in one batch."""
-        return [cls(departures, g, legs) for g, legs in zip(goals, _last_legs(departures, np.asarray(goals, float)))]
+    def many(cls, departures: Departures, goals: np.ndarray, storage: list | None = None) -> list["GoalPotential"]:
+        """The potentials of ``goals`` (K, 2), their last legs checked in one batch (``storage``: one
+        (values, first) pair per goal, as for the constructor)."""
+        legs = _last_legs(departures, np.asarray(goals, float))
+        storage = storage if storage is not None else [None] * len(goals)
+        return [cls(departures, g, leg, st) for g, leg, st in zip(goals, legs, storage)]
 
     def grid_values(self, index: np.ndarray) -> np.ndarray:
         """Exact distance-to-go at grid points ``index`` (inf inside a margin), computed once each."""
@@ -363,7 +372,8 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     ends = np.cumsum([len(todo[k]) for k in live])
     for pot, lo, hi in zip(pots, np.r_[0, ends[:-1]], ends):
         pot.values[point[lo:hi]] = value[lo:hi]
-        pot.first[point[lo:hi]] = first[lo:hi]
+        if pot.first is not None:  # a pool row kept without the route hint has none
+            pot.first[point[lo:hi]] = first[lo:hi]
 
 
 def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
@@ -389,6 +399,19 @@ def _cells(departures: Departures, x: np.ndarray, y: np.ndarray):
     return px, py, i, j, np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
 
 
+def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, potential_of_row,
+               first: np.ndarray | None = None) -> None:
+    """Compute the grid values around cells (i[n], j[n]) of the potentials of rows ``rows[n]`` (one batch),
+    and copy them into those rows of ``matrix`` (and ``first``, the rows' first corners, when given)."""
+    pots = [potential_of_row(r) for r in rows]
+    blocks = [potential.block(a, b) for potential, a, b in zip(pots, i, j)]
+    fill(pots, blocks)
+    for potential, block, row in zip(pots, blocks, rows):
+        matrix[row, block] = potential.values[block]
+        if first is not None:
+            first[row, block] = potential.first[block]
+
+
 def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, corners: np.ndarray,
             potential_of_row, first: np.ndarray | None = None) -> np.ndarray:
     """The grid values (N, 4) at ``corners``, read from row ``rows[n]`` of ``matrix``; missing ones are
@@ -397,19 +420,14 @@ def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, 
     v = matrix[rows[:, None], corners]
     missing = np.flatnonzero(np.isnan(v).any(axis=1))
     if len(missing):
-        pots, blocks, owners = [], [], []
-        for n in missing:
-            potential = potential_of_row(rows[n])
-            pots.append(potential)
-            blocks.append(potential.block(i[n], j[n]))
-            owners.append(rows[n])
-        fill(pots, blocks)
-        for potential, block, row in zip(pots, blocks, owners):
-            matrix[row, block] = potential.values[block]
-            if first is not None:
-                first[row, block] = potential.first[block]
+        fill_cells(matrix, rows[missing], i[missing], j[missing], potential_of_row, first)
         v[missing] = matrix[rows[missing][:, None], corners[missing]]
     return v
+
+
+def cells(departures: Departures, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grid cells (i, j) of N points."""
+    return _cells(departures, x, y)[2:4]
 
 
 def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,

@@ -25,65 +25,75 @@ except ImportError:  # the numpy versions serve
 AVAILABLE = numba is not None and os.environ.get("SWEEPER_ENV_NUMBA", "1") != "0"
 
 
+def _lidar_one(xi, yi, dx, dy, max_range, sax, say, ssx, ssy, lox, hix, loy, hiy, is_wall, outside, dcx, dcy, dr, out):
+    """Ranges (out, R) of one robot's rays (dx, dy: R unit directions) from (xi, yi) against edges and discs."""
+    n_rays = dx.shape[0]
+    for r in range(n_rays):
+        out[r] = max_range
+    for e in range(sax.shape[0]):
+        if lox[e] > xi + max_range or hix[e] < xi - max_range or loy[e] > yi + max_range or hiy[e] < yi - max_range:
+            continue
+        ax = sax[e] - xi
+        ay = say[e] - yi
+        if outside and not is_wall[e] and not (ssx[e] * ay - ssy[e] * ax > 0):
+            continue  # an edge facing away: a ray from outside meets the polygon's near side first
+        for r in range(n_rays):
+            den = dx[r] * ssy[e] - dy[r] * ssx[e]
+            if den == 0.0:
+                continue
+            inv = 1.0 / den
+            t = (ax * ssy[e] - ay * ssx[e]) * inv
+            s = (ax * dy[r] - ay * dx[r]) * inv
+            if t >= 0 and s >= 0 and s <= 1 and t < out[r]:
+                out[r] = t
+    for d in range(dcx.shape[0]):
+        ox = dcx[d] - xi
+        oy = dcy[d] - yi
+        for r in range(n_rays):
+            proj = dx[r] * ox + dy[r] * oy
+            disc = proj * proj - (ox * ox + oy * oy - dr[d] * dr[d])
+            if disc < 0:
+                continue
+            root = math.sqrt(disc)
+            near = proj - root if proj - root >= 0 else proj + root
+            if near >= 0 and near < out[r]:
+                out[r] = near
+
+
 def _lidar(x, y, dx, dy, max_range, sax, say, ssx, ssy, lox, hix, loy, hiy, is_wall, outside, dcx, dcy, dr, out):
     """Ranges (out, N x R) of rays (dx, dy: N x R unit directions) from (x, y) against edges and discs."""
-    n_rays = dx.shape[1]
     for i in range(x.shape[0]):
-        xi, yi = x[i], y[i]
-        for r in range(n_rays):
-            out[i, r] = max_range
-        for e in range(sax.shape[0]):
-            if lox[e] > xi + max_range or hix[e] < xi - max_range or loy[e] > yi + max_range or hiy[e] < yi - max_range:
-                continue
-            ax = sax[e] - xi
-            ay = say[e] - yi
-            if outside[i] and not is_wall[e] and not (ssx[e] * ay - ssy[e] * ax > 0):
-                continue  # an edge facing away: a ray from outside meets the polygon's near side first
-            for r in range(n_rays):
-                den = dx[i, r] * ssy[e] - dy[i, r] * ssx[e]
-                if den == 0.0:
-                    continue
-                inv = 1.0 / den
-                t = (ax * ssy[e] - ay * ssx[e]) * inv
-                s = (ax * dy[i, r] - ay * dx[i, r]) * inv
-                if t >= 0 and s >= 0 and s <= 1 and t < out[i, r]:
-                    out[i, r] = t
-        for d in range(dcx.shape[0]):
-            ox = dcx[d] - xi
-            oy = dcy[d] - yi
-            for r in range(n_rays):
-                proj = dx[i, r] * ox + dy[i, r] * oy
-                disc = proj * proj - (ox * ox + oy * oy - dr[d] * dr[d])
-                if disc < 0:
-                    continue
-                root = math.sqrt(disc)
-                near = proj - root if proj - root >= 0 else proj + root
-                if near >= 0 and near < out[i, r]:
-                    out[i, r] = near
+        _lidar_one(x[i], y[i], dx[i], dy[i], max_range, sax, say, ssx, ssy, lox, hix, loy, hiy, is_wall, outside[i],
+                   dcx, dcy, dr, out[i])
+
+
+def _point_signed_clearance(px, py, sx, sy, ex, ey, first, count, dcx, dcy, dr, far):
+    """Distance from (px, py) to the nearest obstacle, negative inside one, at most ``far``."""
+    best = far
+    for o in range(first.shape[0]):
+        if count[o] == 0:
+            continue
+        dist = math.inf
+        inside = True
+        for e in range(first[o], first[o] + count[o]):
+            abx, aby = ex[e] - sx[e], ey[e] - sy[e]
+            apx, apy = px - sx[e], py - sy[e]
+            denom = abx * abx + aby * aby
+            t = (apx * abx + apy * aby) / denom if denom > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            qx, qy = apx - t * abx, apy - t * aby
+            dist = min(dist, math.sqrt(qx * qx + qy * qy))
+            if abx * apy - aby * apx <= 0:
+                inside = False
+        best = min(best, -dist if inside else dist)
+    for d in range(dcx.shape[0]):
+        best = min(best, math.hypot(px - dcx[d], py - dcy[d]) - dr[d])
+    return best
 
 
 def _signed_clearance(px, py, sx, sy, ex, ey, first, count, dcx, dcy, dr, far, out):
     for i in range(px.shape[0]):
-        best = far
-        for o in range(first.shape[0]):
-            if count[o] == 0:
-                continue
-            dist = math.inf
-            inside = True
-            for e in range(first[o], first[o] + count[o]):
-                abx, aby = ex[e] - sx[e], ey[e] - sy[e]
-                apx, apy = px[i] - sx[e], py[i] - sy[e]
-                denom = abx * abx + aby * aby
-                t = (apx * abx + apy * aby) / denom if denom > 0 else 0.0
-                t = min(max(t, 0.0), 1.0)
-                qx, qy = apx - t * abx, apy - t * aby
-                dist = min(dist, math.sqrt(qx * qx + qy * qy))
-                if abx * apy - aby * apx <= 0:
-                    inside = False
-            best = min(best, -dist if inside else dist)
-        for d in range(dcx.shape[0]):
-            best = min(best, math.hypot(px[i] - dcx[d], py[i] - dcy[d]) - dr[d])
-        out[i] = best
+        out[i] = _point_signed_clearance(px[i], py[i], sx, sy, ex, ey, first, count, dcx, dcy, dr, far)
 
 
 def _point_segment_dist2(px, py, ax, ay, ux, uy, iu):
@@ -160,46 +170,59 @@ def _inside(px, py, first, count, sx, sy, ex, ey):
     return count > 0
 
 
+def _item_clearance(kind, q0, q1, q2, q3, q4, cutoff, lox, loy, hix, hiy, first, count, sx, sy, ex, ey, dfirst,
+                    dcount, dcx, dcy, dr):
+    """The distance from one item (kind 0: the segment (q0, q1)-(q2, q3); 1: the arc of centre (q0, q1),
+    radius q2, start angle q3 and sweep q4) to the nearest obstacle whose box comes within ``cutoff`` of the
+    item's box (inf if none)."""
+    if kind == 0:
+        ilx, ihx, ily, ihy = min(q0, q2), max(q0, q2), min(q1, q3), max(q1, q3)
+        px, py = q0, q1
+    else:
+        ilx, ihx, ily, ihy = q0 - q2, q0 + q2, q1 - q2, q1 + q2
+        px, py = q0 + q2 * math.cos(q3), q1 + q2 * math.sin(q3)
+    best = math.inf
+    for o in range(first.shape[0]):
+        if ilx > hix[o] + cutoff or ihx < lox[o] - cutoff or ily > hiy[o] + cutoff or ihy < loy[o] - cutoff:
+            continue
+        for e in range(first[o], first[o] + count[o]):
+            if kind == 0:
+                d = _segment_pair_distance(q0, q1, q2, q3, sx[e], sy[e], ex[e], ey[e])
+            else:
+                d = _arc_pair_distance(q0, q1, q2, q3, q4, sx[e], sy[e], ex[e], ey[e])
+            best = min(best, d)
+        if _inside(px, py, first[o], count[o], sx, sy, ex, ey):
+            best = 0.0  # wholly inside a polygon: no edge is crossed
+        for k in range(dfirst[o], dfirst[o] + dcount[o]):
+            if kind == 0:
+                ux, uy = q2 - q0, q3 - q1
+                lu = ux * ux + uy * uy
+                d = math.sqrt(_point_segment_dist2(dcx[k], dcy[k], q0, q1, ux, uy, 1.0 / lu if lu > 0 else 0.0))
+            else:
+                d = _point_arc_distance(dcx[k], dcy[k], q0, q1, q2, q3, q4)
+            best = min(best, max(d - dr[k], 0.0))
+    return best
+
+
 def _clearance(kind, q, cutoff, lox, loy, hix, hiy, first, count, sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr, out):
     """Per item (kind 0: segments q = (ax, ay, bx, by); 1: arcs q = (cx, cy, r, a0, sweep)), the distance to
     the nearest obstacle whose box comes within ``cutoff`` of the item's box (inf if none)."""
     for i in range(q.shape[0]):
-        if kind == 0:
-            ilx, ihx = min(q[i, 0], q[i, 2]), max(q[i, 0], q[i, 2])
-            ily, ihy = min(q[i, 1], q[i, 3]), max(q[i, 1], q[i, 3])
-            px, py = q[i, 0], q[i, 1]
-        else:
-            ilx, ihx, ily, ihy = q[i, 0] - q[i, 2], q[i, 0] + q[i, 2], q[i, 1] - q[i, 2], q[i, 1] + q[i, 2]
-            px, py = q[i, 0] + q[i, 2] * math.cos(q[i, 3]), q[i, 1] + q[i, 2] * math.sin(q[i, 3])
-        best = math.inf
-        for o in range(first.shape[0]):
-            if ilx > hix[o] + cutoff or ihx < lox[o] - cutoff or ily > hiy[o] + cutoff or ihy < loy[o] - cutoff:
-                continue
-            for e in range(first[o], first[o] + count[o]):
-                if kind == 0:
-                    d = _segment_pair_distance(q[i, 0], q[i, 1], q[i, 2], q[i, 3], sx[e], sy[e], ex[e], ey[e])
-                else:
-                    d = _arc_pair_distance(q[i, 0], q[i, 1], q[i, 2], q[i, 3], q[i, 4], sx[e], sy[e], ex[e], ey[e])
-                best = min(best, d)
-            if _inside(px, py, first[o], count[o], sx, sy, ex, ey):
-                best = 0.0  # wholly inside a polygon: no edge is crossed
-            for k in range(dfirst[o], dfirst[o] + dcount[o]):
-                if kind == 0:
-                    ux, uy = q[i, 2] - q[i, 0], q[i, 3] - q[i, 1]
-                    lu = ux * ux + uy * uy
-                    d = math.sqrt(_point_segment_dist2(dcx[k], dcy[k], q[i, 0], q[i, 1], ux, uy, 1.0 / lu if lu > 0 else 0.0))
-                else:
-                    d = _point_arc_distance(dcx[k], dcy[k], q[i, 0], q[i, 1], q[i, 2], q[i, 3], q[i, 4])
-                best = min(best, max(d - dr[k], 0.0))
-        out[i] = best
+        q4 = q[i, 4] if kind == 1 else 0.0
+        out[i] = _item_clearance(kind, q[i, 0], q[i, 1], q[i, 2], q[i, 3], q4, cutoff, lox, loy, hix, hiy, first, count,
+                                 sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr)
 
 
 if AVAILABLE:
     _jit = numba.njit(cache=True)
-    lidar = _jit(_lidar)
-    signed_clearance = _jit(_signed_clearance)
     _point_segment_dist2, _segment_pair_distance, _on_arc = _jit(_point_segment_dist2), _jit(_segment_pair_distance), _jit(_on_arc)
     _arc_pair_distance, _point_arc_distance, _inside = _jit(_arc_pair_distance), _jit(_point_arc_distance), _jit(_inside)
+    _point_signed_clearance, _item_clearance = _jit(_point_signed_clearance), _jit(_item_clearance)
+    _lidar_one = _jit(_lidar_one)
+    lidar = _jit(_lidar)
+    signed_clearance = _jit(_signed_clearance)
     clearance = _jit(_clearance)
 else:
     lidar = signed_clearance = clearance = None
+#: One item's exact clearance, one point's signed clearance and one robot's lidar, for other compiled loops.
+item_clearance, point_signed_clearance, lidar_one = _item_clearance, _point_signed_clearance, _lidar_one

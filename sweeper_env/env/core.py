@@ -1,0 +1,258 @@
+"""SweeperCore: the state of N robots as arrays, and every rule of the env applied once, to all of them.
+
+The single env (:class:`~sweeper_env.env.sweeper.SweeperEnv`) is this core at N = 1; the vector env
+(:class:`~sweeper_env.env.vector.SweeperVectorEnv`) is this core with autoreset. One step is:
+
+1. **drive** (:mod:`sweeper_env.env.rules`): decode each action and apply the rollover limit (or the
+   limiter), drive the period exactly (a segment or an arc), stopping where the next target is reached;
+   the swept clearance, the bounds, the new pose and its clearance, the stage;
+2. **potential**: the shaping potential at each new position, gathered from the goals' grids;
+3. **reward and end**: the named reward terms of :data:`REWARD_TERMS` and their sum, termination with a
+   cause code, truncation.
+
+The drive and the potential's gather run as compiled loops (:mod:`sweeper_env.kernels`, numba) when numba is
+installed, else as numpy array functions, which are the reference the tests hold the loops to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from sweeper_env import kernels
+from sweeper_env.env import rules
+from sweeper_env.kernels import step as ks
+from sweeper_env.env.config import EnvConfig
+from sweeper_env.env.episode import Episode, RobotState, episode_summary
+from sweeper_env.env.potentials import PotentialRows
+from sweeper_env.env.sampler import Drawn, EpisodeSampler
+from sweeper_env.world import World
+
+#: Why an episode ended, by code (0: it goes on).
+CAUSES = (None, "goal", "collision", "rollover", "out_of_bounds", "time_limit")
+GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = range(len(CAUSES))
+#: Comparisons of times and limits allow this much float noise (a drive at exactly a limit is legal).
+TOL = rules.TOL
+
+
+@dataclass(frozen=True)
+class RewardTerm:
+    """One named term of the step reward: ``weight(config) * value(step, core)``, an array over robots."""
+
+    name: str
+    weight: Callable[[EnvConfig], float]
+    value: Callable[["Step", "SweeperCore"], np.ndarray]
+
+
+#: The step reward's terms, in the order they are summed; each step's terms are ``info["reward_terms"]``.
+#: The goal layout's sparse reward (:meth:`SweeperCore.goal_reward`) takes the ``penalty`` term from here.
+REWARD_TERMS: tuple[RewardTerm, ...] = (
+    RewardTerm("time", lambda cfg: 1.0, lambda s, core: -s.elapsed),
+    RewardTerm("shaping", lambda cfg: cfg.shaping, lambda s, core: (s.potential_before - s.potential_after) / core.v0),
+    RewardTerm("near", lambda cfg: cfg.near_penalty, lambda s, core: -s.elapsed * s.near_depth),
+    RewardTerm("penalty", lambda cfg: 1.0, lambda s, core: np.where(s.failed, -core.penalty, 0.0)),
+)
+
+
+@dataclass
+class Step:
+    """What one step did, per robot (arrays of N): the command, the motion, the terms and the ending."""
+
+    live: np.ndarray
+    speed: np.ndarray
+    curvature: np.ndarray
+    limit: np.ndarray
+    limited: np.ndarray
+    rollover: np.ndarray
+    moved: np.ndarray
+    elapsed: np.ndarray
+    clearance: np.ndarray  # of the swept motion (inf beyond the measured band)
+    reached: np.ndarray
+    collision: np.ndarray
+    out_of_bounds: np.ndarray
+    cost: np.ndarray
+    goal: np.ndarray
+    aimed: np.ndarray  # (N, 2): the target each step drove at (before a stage advance)
+    potential_before: np.ndarray = None
+    potential_after: np.ndarray = None
+    near_depth: np.ndarray = None
+    failed: np.ndarray = None
+    terminated: np.ndarray = None
+    truncated: np.ndarray = None
+    cause: np.ndarray = None  # int codes into CAUSES
+    terms: dict = None
+    reward: np.ndarray = None
+    out_f: np.ndarray = None  # the compiled drive's packed outputs (rows of sweeper_env.kernels.step)
+    out_b: np.ndarray = None
+
+
+class SweeperCore:
+    """N robots of one configuration in one world: their arrays, their episodes and the step's rules."""
+
+    def __init__(self, config: EnvConfig, n: int, world: World | None = None):
+        self.config = config
+        self.n = int(n)
+        self.scene = config.scene
+        self.world = world if world is not None else new_world(config)
+        self.sampler = EpisodeSampler(config, self.world)
+        self.v0, self.k_max, self.dt = config.v0, config.k_max, config.dt
+        self.diagonal, self.lidar_range = config.diagonal, config.lidar_range
+        n, t = self.n, self.sampler.n_targets
+        # the state, packed (one row per quantity) for the compiled loops; the names are views of the rows,
+        # so every update is in place
+        self.state_f = np.zeros((ks.N_FLOAT, n))
+        self.state_i = np.zeros((ks.N_INT, n), np.int64)
+        f, i = self.state_f, self.state_i
+        self.x, self.y, self.heading, self.speed, self.curvature = f[ks.X], f[ks.Y], f[ks.HEADING], f[ks.SPEED], f[ks.CURVATURE]
+        self.time, self.distance, self.cost, self.here = f[ks.TIME], f[ks.DISTANCE], f[ks.COST], f[ks.HERE]
+        self.min_clearance, self.potential = f[ks.MIN_CLEARANCE], f[ks.POTENTIAL]
+        self.time_limit, self.penalty = f[ks.TIME_LIMIT], f[ks.PENALTY]
+        self.stage, self.steps = i[ks.STAGE], i[ks.STEPS]
+        self.targets = np.zeros((n, t, 2))
+        self.n_targets = np.full(n, t, np.int64)
+        self.aimed = np.zeros((n, 2))
+        self.episodes: list[Episode | None] = [None] * n
+        self.rows = PotentialRows(self.sampler.departures, n, t, route=config.route_hint)
+        self.params = rules.params(config, self.world)
+        #: whether the drive runs as the compiled loop (numba installed) or as numpy (the reference)
+        self.compiled = kernels.AVAILABLE
+        self._everyone = np.ones(self.n, np.bool_)
+        self._corners: np.ndarray | None = None  # the route corners at the robots' positions, once computed
+
+    # -- episodes --------------------------------------------------------------------------------------
+
+    def start(self, robots, drawn: list[Drawn]) -> list[Episode]:
+        """Start episodes ``drawn`` (from :meth:`EpisodeSampler.draw`) on ``robots``: their potentials are
+        built together (one batched clearance check for all new goals) and the robots placed."""
+        robots = [int(i) for i in robots]
+        self._corners = None
+        for i in robots:
+            self.rows.release(i)
+        potentials = self.rows.build(self.sampler, robots, drawn)
+        episodes = [self.sampler.finish(d, p) for d, p in zip(drawn, potentials)]
+        here = self.world.clearances(np.array([ep.start for ep in episodes]).reshape(-1, 2))
+        for i, ep, h in zip(robots, episodes, here):
+            self._place(i, ep, float(h))
+        return episodes
+
+    def _place(self, i: int, ep: Episode, here: float) -> None:
+        self.episodes[i] = ep
+        self.x[i], self.y[i], self.heading[i] = float(ep.start[0]), float(ep.start[1]), ep.heading
+        self.speed[i] = self.curvature[i] = self.time[i] = self.distance[i] = self.cost[i] = 0.0
+        self.stage[i] = self.steps[i] = 0
+        self.targets[i] = np.asarray(ep.targets)
+        self.time_limit[i], self.penalty[i] = ep.time_limit, ep.penalty
+        self.rows.hold(i, ep.distance_to_go)
+        self.here[i] = self.min_clearance[i] = here
+        self.potential[i] = ep.start_distance
+
+    def robot_state(self, i: int) -> RobotState:
+        """Robot ``i``'s state as a value (a snapshot: changing it changes nothing)."""
+        return RobotState(float(self.x[i]), float(self.y[i]), float(self.heading[i]), float(self.speed[i]),
+                          float(self.curvature[i]), int(self.stage[i]), float(self.time[i]), float(self.distance[i]),
+                          float(self.cost[i]), int(self.steps[i]), float(self.here[i]), float(self.min_clearance[i]),
+                          False)
+
+    def summary(self, i: int, cause: str) -> dict:
+        """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""
+        return episode_summary(self.robot_state(i), self.episodes[i], cause, self.config.optimal_time)
+
+    # -- step ------------------------------------------------------------------------------------------
+
+    def step(self, actions: np.ndarray, live: np.ndarray | None = None) -> Step:
+        """Step every ``live`` robot (all by default) with ``actions`` (N, 2) of finite floats in any range;
+        robots not live keep their state and get a zero reward."""
+        live = self._everyone if live is None else np.ascontiguousarray(live, np.bool_)
+        self.aimed = np.ascontiguousarray(self.next_target())
+        s = rules.drive(self, np.ascontiguousarray(actions, np.float64), live)
+        gathered, self._corners = self.rows.gather(self.x, self.y, self.stage, self.next_target(), self.config.route_hint,
+                                                   self.compiled)
+        if self.compiled:
+            f, b = np.empty((ks.N_FIN_F, self.n)), np.empty((ks.N_FIN_B, self.n), np.bool_)
+            s.cause = np.empty(self.n, np.int64)
+            ks.finish(live, s.out_f, s.out_b, gathered, self.state_f, self.state_i, self.params, f, b, s.cause)
+            s.potential_before, s.potential_after, s.near_depth = f[ks.F_BEFORE], f[ks.F_AFTER], f[ks.F_DEPTH]
+            s.failed, s.terminated, s.truncated = b[ks.FB_FAILED], b[ks.FB_TERMINATED], b[ks.FB_TRUNCATED]
+        else:
+            self.finish_numpy(s, gathered, live)
+        everyone = live is self._everyone or bool(live.all())
+        s.terms, s.reward = {}, None
+        for term in REWARD_TERMS:
+            weight, value = term.weight(self.config), term.value(s, self)
+            if weight != 1.0:
+                value = weight * value
+            if not everyone:
+                value = np.where(live, value, 0.0)
+            s.terms[term.name] = value
+            s.reward = value if s.reward is None else s.reward + value
+        return s
+
+    def finish_numpy(self, s: Step, gathered: np.ndarray, live: np.ndarray) -> None:
+        """The step's end for every robot (the reference of :func:`sweeper_env.kernels.step.finish`): the
+        potential before and after (0 at the goal; where no path leaves a point, the distance driven is added
+        to the last), the near band's depth, failure, termination, truncation and the cause code."""
+        s.potential_before = self.potential.copy()
+        after = np.where(s.goal, 0.0, gathered)
+        s.potential_after = np.where(np.isfinite(after), after, self.potential + s.moved)
+        self.potential[live] = s.potential_after[live]
+        cfg = self.config
+        s.near_depth = (np.clip(1.0 - (s.clearance - cfg.clearance_limit) / cfg.near_margin, 0.0, 1.0)
+                        if cfg.near_penalty != 0.0 else np.zeros(self.n))
+        violation = s.collision | s.rollover | s.out_of_bounds
+        s.failed = live & violation & cfg.terminate_on_violation
+        s.terminated = s.failed | (s.goal & ~s.failed)
+        s.truncated = live & ~s.terminated & ((self.time >= self.time_limit - TOL) | (self.steps >= cfg.step_cap))
+        cause = np.where(s.collision, COLLISION, np.where(s.rollover, ROLLOVER, OUT_OF_BOUNDS))
+        s.cause = np.where(s.failed, cause, np.where(s.goal, GOAL, np.where(s.truncated, TIME_LIMIT, GOES_ON)))
+
+    def goal_reward(self, achieved: np.ndarray, desired: np.ndarray, cost, penalty) -> np.ndarray:
+        """The goal layout's sparse reward for (achieved, desired) pairs in goal-space units: 0 within
+        ``goal_tolerance``, else -control_period, minus the penalty where the step broke a rule (cost > 0)
+        and violations end episodes."""
+        centre, half = self.rows.goal_scale
+        distance = np.linalg.norm(np.asarray(achieved, float) - np.asarray(desired, float), axis=-1) * half
+        reward = np.where(distance <= self.config.goal_tolerance + 1e-9, 0.0, -self.dt)
+        if self.config.terminate_on_violation and cost is not None:
+            reward = reward - np.where(np.asarray(cost, float) > 0, np.asarray(penalty, float), 0.0)
+        return reward
+
+    # -- what the observation parts read ------------------------------------------------------------------
+
+    def next_target(self) -> np.ndarray:
+        """(N, 2): each robot's next target (its last once all are reached)."""
+        k = np.minimum(self.stage, self.n_targets - 1)
+        return self.targets[np.arange(self.n), k]
+
+    def goal_pair(self) -> tuple[np.ndarray, np.ndarray]:
+        """(achieved, desired) goals of the goal layout: positions and next targets in goal-space units."""
+        centre, half = self.rows.goal_scale
+        return (np.stack([self.x, self.y], axis=1) - centre) / half, (self.next_target() - centre) / half
+
+    def lidar_ranges(self) -> np.ndarray:
+        """(N, n_rays) ranges to the first obstacle or wall along each ray."""
+        cfg = self.config
+        return self.world.lidars(self.x, self.y, self.heading, cfg.n_rays, cfg.lidar_range, cfg.lidar_fov,
+                                 outside=self.here >= 0)
+
+    def potentials(self) -> np.ndarray:
+        """The shaping potential at every robot's position, for its current stage."""
+        return self.rows.gather(self.x, self.y, self.stage, self.next_target(), False, self.compiled)[0]
+
+    def route_corners(self) -> np.ndarray:
+        """(N, 2): where each robot's shortest route to its next target first touches a clearance circle."""
+        if self._corners is None:
+            self._corners = self.rows.gather(self.x, self.y, self.stage, self.next_target(), True, self.compiled)[1]
+        return self._corners
+
+
+def new_world(config: EnvConfig) -> World:
+    """The scene's Pymunk world, measuring motions exactly as far as the near band and the margin reach."""
+    return World(config.scene, near=config.safety_margin + config.near_margin)
+
+
+def cause_names(codes: np.ndarray) -> list:
+    """The cause names of codes (None where the episode goes on)."""
+    return [CAUSES[int(c)] for c in codes]
+

@@ -1,0 +1,173 @@
+"""Episodes: what a reset draws (start, targets, heading) and what it fixes (time limit, penalty, potential).
+
+:class:`EpisodeSampler` holds no random state of its own: every draw takes the generator of the env or
+sub-env it is for, so a sub-env seeded s plays exactly the episodes of a single env seeded s. It validates
+reset options, draws legal starts and goals for the random task, draws or checks start headings, and
+builds the :class:`~sweeper_env.env.episode.Episode` with its shaping potential.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import numpy as np
+
+from sweeper_env.env import optimum
+from sweeper_env.env.config import MIN_RANDOM_SEPARATION, EnvConfig, heading_interval, require_number
+from sweeper_env.env.episode import Episode
+from sweeper_env.pieces import Line
+from sweeper_env.planner import PlanningError, planner_for
+from sweeper_env.planner.potential import GoalPotential, TourPotential
+from sweeper_env.scene import Scene, SceneError
+from sweeper_env.tasks import task_points
+from sweeper_env.world import World
+
+#: Tries before random-task sampling gives up on a scene (it then names the scene's problem).
+MAX_DRAWS = 1000
+#: Random points are drawn (and checked) this many at a time.
+DRAW_BLOCK = 8
+#: The reset options an episode takes.
+RESET_OPTIONS = ("start", "heading", "goal")
+
+#: (points, heading, heading source): what a draw decides before the potential is built.
+Drawn = tuple
+
+
+class EpisodeSampler:
+    """Draws and finishes the episodes of one configuration in one world (shared by all its sub-envs)."""
+
+    def __init__(self, config: EnvConfig, world: World):
+        self.config = config
+        self.scene: Scene = config.scene
+        self.world = world
+        self.planner = planner_for(self.scene)
+        self.task = config.task_spec
+        self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
+        self.departures = self.planner.departures(config.field_spacing)
+
+    @property
+    def n_targets(self) -> int:
+        return 1 if self.task_points is None else len(self.task_points) - 1
+
+    def draw(self, rng: np.random.Generator, options: dict[str, Any] | None = None) -> Drawn:
+        """The next episode's points and start heading, drawn with ``rng``: (points, heading, source)."""
+        options = dict(options or {})
+        unknown = set(options) - set(RESET_OPTIONS)
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; use {', '.join(map(repr, RESET_OPTIONS))}")
+        points = list(self.task_points) if self.task_points is not None else None
+        start = self.scene.check_point(options["start"], "start") if "start" in options else None
+        goal = self.scene.check_point(options["goal"], "goal") if "goal" in options else None
+        if points is None:
+            points = self._random_points(rng, start, goal)
+        else:
+            points[0] = points[0] if start is None else start
+            points[-1] = points[-1] if goal is None else goal
+        if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
+            raise ValueError(f"start and goal coincide at {tuple(points[0])}")
+        heading = options.get("heading", self.config.start_heading)
+        if isinstance(heading, (tuple, list)):  # an interval, the env's own or a reset option's
+            heading, source = self._heading_within(rng, points, heading_interval(heading),
+                                                   redraw_start=self.task.random and start is None, goal=goal), "random"
+        elif heading == "random":
+            heading, source = self._random_heading(rng, points[0]), "random"
+        elif heading is None:
+            heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
+        else:
+            require_number("reset option 'heading'", heading, what="a heading in radians or 'random'")
+            heading, source = math.remainder(float(heading), 2 * math.pi), "given"
+            try:  # a heading someone chose must have a path; drawn ones are checked cheaply (see below)
+                optimum.shortest(self.scene, points, heading)
+            except PlanningError as exc:
+                raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
+        return points, heading, source
+
+    def finish(self, drawn: Drawn, potential: TourPotential | None = None) -> Episode:
+        """The Episode of drawn (points, heading, source), with its shaping potential (built here unless
+        given), time limit and penalty."""
+        cfg = self.config
+        points, heading, source = drawn
+        potential = potential or self.shared_potential(points) or self.new_potential(points)
+        start_distance = potential.at(points[0][0], points[0][1], 0)
+        time_limit = cfg.time_limit_factor * start_distance / cfg.v0 + cfg.u_turn
+        # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
+        # at most d0/v0 - penalty, so every success beats every failure from the same start.
+        penalty = cfg.penalty if cfg.penalty is not None else time_limit + 1.0
+        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance)
+
+    def shared_potential(self, points: list[np.ndarray]) -> TourPotential | None:
+        """The fixed task's potential, shared by all its episodes, when ``points`` are the task's own."""
+        if self.task_points is not None and all(np.array_equal(a, b) for a, b in zip(points, self.task_points)):
+            return _task_potential(self.scene, _point_key(points), self.config.field_spacing)
+        return None
+
+    def new_potential(self, points: list[np.ndarray], legs: list[GoalPotential] | None = None) -> TourPotential:
+        """A potential of its own for drawn (or moved) points: a few tenths of a millisecond to build (its
+        targets' ``legs`` may come prebuilt, many at once); the grid behind it is the scene's, shared."""
+        return TourPotential(self.departures, points, _leg_lengths(self.scene, _point_key(points)), legs)
+
+    def _random_points(self, rng, start, goal) -> list[np.ndarray]:
+        """The random task's start and goal: those given, the others drawn uniformly among legal points,
+        at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are)."""
+        if start is not None and goal is not None:
+            return [start, goal]
+        limit = self.config.clearance_limit
+        lo, hi = self.scene.bounds[:2], self.scene.bounds[2:]
+        for _ in range(MAX_DRAWS // DRAW_BLOCK):
+            # candidates come a block at a time: one clearance query for the block, taken in order
+            block = rng.uniform(lo, hi, (DRAW_BLOCK, 2))
+            for p in block[self.scene.clearance_at(block) >= limit]:
+                if start is None and goal is None:
+                    start = p  # the first legal point is the start; the goal is drawn next
+                elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
+                    return [start, p] if goal is None else [p, goal]
+        raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
+                         f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {limit:g}?")
+
+    def _heading_within(self, rng, points: list, interval: tuple[float, float], redraw_start: bool, goal) -> float:
+        """A random heading in ``interval`` from ``points[0]``; where a drawn start has none (an obstacle ahead
+        across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
+        tries = DRAW_BLOCK if redraw_start else 1
+        for attempt in range(tries):
+            try:
+                return self._random_heading(rng, points[0], interval)
+            except SceneError:
+                if attempt == tries - 1:
+                    raise
+                points[:] = self._random_points(rng, None, goal)
+
+    def _random_heading(self, rng, start: np.ndarray, interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
+        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal.
+
+        A full path check would cost a shortest-path query per draw (2 ms); this one costs a swept-disc
+        query, and on the CUMCM scene 1 heading in 1,000 that pass it has no legal path (the episode then
+        reports no optimum).
+        """
+        limit = self.config.clearance_limit
+        for _ in range(MAX_DRAWS):
+            h = math.remainder(float(rng.uniform(*interval)), 2 * math.pi)
+            end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
+            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= limit:
+                return h
+        within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
+        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line "
+                         f"({MAX_DRAWS} draws)")
+
+
+def _point_key(points) -> tuple:
+    return tuple(map(tuple, np.round(np.asarray(points, float), 12)))
+
+
+@lru_cache(maxsize=64)
+def _leg_lengths(scene: Scene, points: tuple) -> list[float]:
+    """Shortest heading-free lengths of a tour's legs after the first (what is left once a leg is done)."""
+    pts = [np.array(p) for p in points]
+    return [planner_for(scene).shortest(a, b).length for a, b in zip(pts[1:], pts[2:])]
+
+
+@lru_cache(maxsize=16)
+def _task_potential(scene: Scene, points: tuple, spacing: float) -> TourPotential:
+    """A fixed task's potential, shared by its environments (its grid values fill in as they are visited)."""
+    return TourPotential(planner_for(scene).departures(spacing), [np.array(p) for p in points], _leg_lengths(scene, points))
