@@ -5,7 +5,7 @@ reports the success rate, the time and length ratios to the exact fastest time a
 each episode's own start, heading and goal (mean, p90), the minimum clearance, and the counts of
 collisions, rollovers, time-outs and leaving the square, with 95 % confidence intervals over episodes.
 ``--json`` writes them (per episode too), ``--plot`` draws the trajectories over the analytic path. Agent
-kinds come from :data:`agents.base.AGENTS`.
+kinds come from :data:`agents.registry.AGENTS`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from .base import AGENTS, Agent, make_agent
+from .base import Agent
+from .registry import AGENTS, make_agent
+from .rollout import rollout
 from sweeper_env.tasks import TASKS
 
 PRETRAINED = FilePath(__file__).parent / "pretrained"
@@ -77,9 +79,8 @@ def run_env_kwargs(model: FilePath) -> dict:
 
 
 def make_env(task: str, start_heading=None, **kwargs):
-    """The env of ``Sweeper-v0`` with these options. A ``max_episode_steps`` among them (the registered ids'
-    own) goes to the env as well as to the TimeLimit, as a registered id passes it: ``gym.make`` would take
-    it for its TimeLimit alone, and its truncation would then end an episode without the env's summary."""
+    """The env of ``Sweeper-v0`` with these options (a stored ``max_episode_steps`` is the env's own option:
+    it truncates there itself, with the episode's summary)."""
     import dataclasses
 
     import gymnasium as gym
@@ -88,8 +89,8 @@ def make_env(task: str, start_heading=None, **kwargs):
 
     spec = gym.spec("sweeper_env/Sweeper-v0")
     steps = kwargs.pop("max_episode_steps", None)
-    if steps is not None:
-        spec = dataclasses.replace(spec, max_episode_steps=steps, kwargs={**spec.kwargs, "max_episode_steps": steps})
+    if steps is not None:  # gym.make would take the keyword for a TimeLimit of its own, cutting without a summary
+        spec = dataclasses.replace(spec, kwargs={**spec.kwargs, "max_episode_steps": steps})
     return gym.make(spec, task=task, start_heading=start_heading, **kwargs)
 
 
@@ -100,14 +101,9 @@ def run_episodes(agent: Agent, env, episodes: int, seed: int = 0, queries: list[
     for k, query in enumerate(plan):
         options = None if query is None else {key: np.asarray(v, float) if key != "heading" else float(v)
                                               for key, v in query.items()}
-        obs, _ = env.reset(seed=seed + k, options=options)
-        agent.reset(env)
-        while True:
-            obs, _, term, trunc, info = env.step(agent.act(obs, env))
-            if term or trunc:
-                break
+        info, trail = rollout(env, agent, seed + k, options)
         infos.append(info)
-        trajectories.append(np.array(env.unwrapped.trail))
+        trajectories.append(trail)
     return infos, trajectories
 
 
@@ -274,5 +270,10 @@ def main(argv=None) -> int:
     return 0
 
 
-if __name__ == "__main__":
+def cli() -> None:
+    """The ``sweeper-evaluate`` console script."""
     raise SystemExit(main())
+
+
+if __name__ == "__main__":
+    cli()

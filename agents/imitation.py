@@ -13,7 +13,27 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .base import Agent
+from .rollout import rollout
 from .tracker import Tracker
+
+
+class _Labelled(Agent):
+    """Drives as ``driver`` (or the tracker) with noise of ``sigma`` on its actions, and keeps every state it
+    meets with the tracker's (noise-free) action there: the data of one imitation episode."""
+
+    def __init__(self, tracker: Tracker, driver, sigma: float, rng: np.random.Generator, obs: list, acts: list):
+        self.tracker, self.driver, self.sigma, self.rng, self.obs, self.acts = tracker, driver, sigma, rng, obs, acts
+
+    def reset(self, env):
+        return self.tracker.reset(env) is not None  # no expert path from this start pose: nothing to learn
+
+    def act(self, obs, env) -> np.ndarray:
+        expert = self.tracker.act(obs, env)
+        self.obs.append(obs)
+        self.acts.append(np.clip(expert, -1, 1))
+        chosen = expert if self.driver is None else self.driver(obs)
+        return np.clip(chosen + self.rng.normal(0.0, self.sigma, 2), -1, 1)
 
 
 def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.0, max_steps: int = 5000,
@@ -29,20 +49,12 @@ def collect(make_env, episodes: int, noise: float, seed: int, margin: float = 1.
     env = make_env()
     tracker = Tracker(margin=margin, replan=replan)  # a wider berth than the tracker's own leaves room for cloning errors
     for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        if tracker.reset(env) is None:
-            continue  # no expert path from this start pose: nothing to learn from it
-        for _ in range(max_steps):
-            expert = tracker.act(obs, env)
-            obs_list.append(obs)
-            act_list.append(np.clip(expert, -1, 1))
-            # noise only on some episodes' steps: the first episodes show the clean optimum
-            sigma = noise * (k / max(episodes - 1, 1))
-            chosen = expert if driver is None else driver(obs)
-            action = np.clip(chosen + rng.normal(0.0, sigma, 2), -1, 1)
-            obs, _, term, trunc, _ = env.step(action)
-            if term or trunc:
-                break
+        # noise only on some episodes' steps: the first episodes show the clean optimum
+        sigma = noise * (k / max(episodes - 1, 1))
+        try:
+            rollout(env, _Labelled(tracker, driver, sigma, rng, obs_list, act_list), seed + k, max_steps=max_steps)
+        except RuntimeError:
+            pass  # an episode cut at max_steps keeps the states it labelled
     env.close()
     return np.asarray(obs_list, np.float32), np.asarray(act_list, np.float32)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import AGENTS
+from .registry import AGENTS
 from sweeper_env.tasks import TASKS
 
 PRETRAINED = Path(__file__).parent / "pretrained"

@@ -27,12 +27,17 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
-from .base import SB3_ALGORITHMS
+from .registry import SB3_ALGORITHMS
 from .summarize import table
 from sweeper_env.tasks import TASKS
 
-REPO = Path(__file__).resolve().parent.parent
-TRAIN = REPO / "train.py"
+#: A trial runs the training module of this very package (``agents`` in a checkout, ``sweeper_agents``
+#: installed), so a sweep needs no checkout.
+TRAIN_MODULE = f"{__package__}.training"
+#: The folder the package is imported from: a checkout's root, or site-packages when installed.
+ROOT = Path(__file__).resolve().parent.parent
+#: Whether this is a checkout (``agents/`` beside ``sweeper_env/``): its root then travels to a cluster's nodes.
+CHECKOUT = (ROOT / "agents" / "training.py").exists() and (ROOT / "sweeper_env").is_dir()
 #: The lines of a failed train.py's output kept in the trial's error.
 ERROR_TAIL = 20
 
@@ -66,7 +71,7 @@ def run_dir(out: Path, task: str, algo: str, seed: int) -> Path:
 
 def train_command(config: dict, folder: Path, extra: list[str]) -> list[str]:
     """The train.py command line of one trial; it resumes when an earlier attempt left a checkpoint."""
-    cmd = [sys.executable, str(TRAIN), "--task", config["task"], "--algo", config["algo"],
+    cmd = [sys.executable, "-m", TRAIN_MODULE, "--task", config["task"], "--algo", config["algo"],
            "--seed", str(config["seed"]), "--out", str(folder), "--no-progress", *extra]
     if any((folder / "checkpoints").glob("rl_model_*_steps.zip")):
         cmd.append("--resume")
@@ -74,20 +79,20 @@ def train_command(config: dict, folder: Path, extra: list[str]) -> list[str]:
 
 
 def trial(config: dict) -> None:
-    """One Ray Tune trial: run train.py (unless its evaluation.json is there), report its evaluation."""
+    """One Ray Tune trial: run the training module (unless its evaluation.json is there), report its evaluation."""
     from ray import tune
 
     folder = run_dir(Path(config["out"]), config["task"], config["algo"], config["seed"])
     result = folder / "evaluation.json"
     if not result.exists():
         cmd = train_command(config, folder, config["extra"])
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))}
-        done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True)
         folder.mkdir(parents=True, exist_ok=True)
         (folder / "train.log").write_text(done.stdout + done.stderr)
         if done.returncode != 0:
             tail = "\n".join((done.stdout + done.stderr).strip().splitlines()[-ERROR_TAIL:])
-            raise RuntimeError(f"train.py exited with {done.returncode}: {' '.join(cmd)}\n{tail}")
+            raise RuntimeError(f"training exited with {done.returncode}: {' '.join(cmd)}\n{tail}")
     run = json.loads(result.read_text())
     learned = next(e for e in run["evaluations"] if e["agent"] == config["algo"])
     tune.report({"success_rate": learned["success_rate"], "time_ratio": learned["time_ratio_mean"],
@@ -128,11 +133,12 @@ def main(argv=None) -> int:
 
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
-    if args.address:  # the nodes get this checkout as their working directory (runs and models left out)
+    if args.address:  # a checkout travels to the nodes as their working directory (runs and models left out);
+        # an installed package must be installed on every node
         ray.init(address=args.address, log_to_driver=False,
-                 runtime_env={"working_dir": str(REPO), "excludes": ["/runs/", "/.git/", "*.pkl"]})
-    else:  # this machine's Ray workers import the trial from this checkout
-        path = os.pathsep.join(filter(None, [str(REPO), os.environ.get("PYTHONPATH")]))
+                 runtime_env={"working_dir": str(ROOT), "excludes": ["/runs/", "/.git/", "*.pkl"]} if CHECKOUT else None)
+    else:  # this machine's Ray workers import the trial from where this package is
+        path = os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))
         ray.init(num_cpus=args.num_cpus, include_dashboard=False, log_to_driver=False,
                  runtime_env={"env_vars": {"PYTHONPATH": path}})
     space = {"task": tune.grid_search(args.tasks), "seed": tune.grid_search(args.seeds),

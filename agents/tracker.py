@@ -13,7 +13,6 @@ cloned policy drifts into; pure pursuit of the old path would label them with a 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -105,8 +104,7 @@ class Tracker(Agent):
         margin = self.margin
         while True:
             try:
-                wider = dataclasses.replace(scene, clearance=scene.clearance + margin)
-                return Path.from_dicts(optimum.fastest(wider, points, heading)["pieces"])
+                return Path.from_dicts(optimum.fastest(scene, points, heading, margin=margin)["pieces"])
             except ValueError:  # SceneError (a point inside the wider margin) or PlanningError
                 if margin <= 0:
                     raise
@@ -142,14 +140,3 @@ class Tracker(Agent):
         if kappa != 0.0:
             v = min(v, speed_limit(1.0 / abs(kappa), base.v0) * (1 - 1e-9))
         return np.array([2.0 * v / base.v0 - 1.0, kappa / base.k_max], dtype=np.float64)
-
-
-def run_episode(env, agent: Agent, seed: int | None = None, options=None, max_steps: int = 100_000):
-    """One episode of ``agent``; returns (final info, trajectory (N, 2))."""
-    obs, _ = env.reset(seed=seed, options=options)
-    agent.reset(env)
-    for _ in range(max_steps):
-        obs, _, term, trunc, info = env.step(agent.act(obs, env))
-        if term or trunc:
-            return info, np.array(env.unwrapped.trail)
-    raise RuntimeError("episode did not end")

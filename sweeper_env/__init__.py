@@ -8,7 +8,7 @@ each also makes a native vector env (``gym.make_vec(..., vectorization_mode="vec
 
 from gymnasium.envs.registration import register
 
-from sweeper_env.tasks import TASKS
+from sweeper_env.tasks import TASKS, Task
 
 __version__ = "0.1.0"
 
@@ -17,9 +17,20 @@ ENTRY_POINT = "sweeper_env.env.sweeper:SweeperEnv"
 VECTOR_ENTRY_POINT = "sweeper_env.env.vector:SweeperVectorEnv"
 
 register(id="sweeper_env/Sweeper-v0", entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
-for _task in TASKS.values():
-    # the generalist sees where the shortest route turns next (route_hint): see docs and SweeperEnv
-    _kwargs = {"task": _task.name, "speed_limiter": True, "max_episode_steps": _task.max_episode_steps}
-    register(id=_task.env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
-             kwargs={**_kwargs, "route_hint": True} if _task.random else _kwargs,
-             max_episode_steps=_task.max_episode_steps)
+
+
+def register_task(task: Task) -> None:
+    """Add ``task`` to :data:`sweeper_env.tasks.TASKS` and register its Gymnasium id with the configuration the
+    shipped agents train with (the speed limiter on; the route hint too for a random task). The package does
+    this for every entry of the list at import."""
+    TASKS[task.name] = task
+    kwargs = {"task": task.name, "speed_limiter": True}
+    if task.random:
+        kwargs["route_hint"] = True  # the generalist sees where the shortest route turns next
+    # no max_episode_steps: the env truncates at each episode's own time limit, with its summary, whatever
+    # the control period (an outer TimeLimit of a fixed count would cut slower-stepped episodes short)
+    register(id=task.env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT, kwargs=kwargs)
+
+
+for _task in list(TASKS.values()):
+    register_task(_task)

@@ -16,19 +16,16 @@ from sweeper_env.scene import Scene, SceneError
 
 @dataclass(frozen=True)
 class Task:
-    """One task: its id, the scene points it visits (none for ``random``), its registered env id and that
-    id's ``max_episode_steps``.
+    """One task: its id, the scene points it visits (none for ``random``) and its registered env id.
 
-    For a fixed task the step limit is the env's own time limit in control periods (3 x d0 / 5 plus a
-    U-turn), so Gymnasium's TimeLimit and the env truncate at the same step, with the episode's summary;
-    ``tests/test_registration.py`` keeps the two equal. For the random task it is an upper bound: every
-    drawn episode's own limit comes first.
+    The registered ids carry no step cap of their own: every episode truncates at its own time limit
+    (``time_limit_factor`` x d0 / 5 plus a U-turn, in seconds), whatever the control period, so no outer
+    ``TimeLimit`` can come first and cut an episode without its summary.
     """
 
     name: str
     points: tuple[str, ...]
     env_id: str
-    max_episode_steps: int
 
     @property
     def random(self) -> bool:
@@ -38,11 +35,11 @@ class Task:
 TASKS: dict[str, Task] = {
     t.name: t
     for t in (
-        Task("O-A", ("O", "A"), "sweeper_env/SweeperOA-v0", 591),
-        Task("O-B", ("O", "B"), "sweeper_env/SweeperOB-v0", 1050),
-        Task("O-C", ("O", "C"), "sweeper_env/SweeperOC-v0", 1331),
-        Task("O-A-B-C-O", ("O", "A", "B", "C", "O"), "sweeper_env/SweeperTour-v0", 3296),
-        Task("random", (), "sweeper_env/SweeperRandom-v0", 2000),
+        Task("O-A", ("O", "A"), "sweeper_env/SweeperOA-v0"),
+        Task("O-B", ("O", "B"), "sweeper_env/SweeperOB-v0"),
+        Task("O-C", ("O", "C"), "sweeper_env/SweeperOC-v0"),
+        Task("O-A-B-C-O", ("O", "A", "B", "C", "O"), "sweeper_env/SweeperTour-v0"),
+        Task("random", (), "sweeper_env/SweeperRandom-v0"),
     )
 }
 #: The paper's four tasks (fixed points), in the order the tables print them.

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.tracker import Tracker, run_episode
+from agents.rollout import rollout as run_episode
+from agents.tracker import Tracker
 from sweeper_env.env import SweeperEnv
 
 ROOT = Path(__file__).resolve().parent.parent

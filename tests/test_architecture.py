@@ -120,83 +120,165 @@ def test_env_package_installs_without_the_training_stack():
     text = (ROOT / "pyproject.toml").read_text()
     core = re.search(r"^dependencies = \[(.*?)\]", text, re.S | re.M).group(1)
     names = {re.match(r'\s*"([A-Za-z0-9_-]+)', line).group(1).lower() for line in core.splitlines() if '"' in line}
-    assert names == {"numpy", "scipy", "gymnasium", "pymunk"}
+    assert names == {"numpy", "scipy", "gymnasium", "pymunk", "threadpoolctl"}  # no torch, no SB3
 
 
-def test_a_new_obstacle_type_is_one_class(tmp_path):
-    """A toy obstacle defined here alone is loaded from a scene file, planned around, and driven into."""
-    from dataclasses import dataclass
-    from typing import ClassVar
+def recipes() -> dict[str, str]:
+    """The code blocks of docs/architecture.md's recipes, by name (``<!-- recipe: NAME -->`` before each)."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    return dict(re.findall(r"<!-- recipe: ([\w-]+) -->\n```python\n(.*?)```", text, re.S))
 
+
+def test_every_extension_point_has_a_recipe():
+    assert set(recipes()) == {"task", "obstacle", "observation-part", "reward-term", "agent", "algorithm"}
+
+
+def _check_task(namespace, tmp_path):
+    import gymnasium as gym
+
+    from agents.training import parse_args
+    from sweeper_env.env import SweeperEnv
+
+    env = SweeperEnv(task="O-B-O")
+    env.reset(seed=0)
+    b, o = env.scene.point("B"), env.scene.point("O")
+    assert [tuple(t) for t in env.episode.targets] == [tuple(b), tuple(o)]
+    made = gym.make("sweeper_env/SweeperOBO-v0")
+    assert made.unwrapped.config.task == "O-B-O" and made.unwrapped.config.speed_limiter
+    assert parse_args(["--task", "O-B-O"]).task == "O-B-O"
+
+
+def _undo_task():
+    import gymnasium as gym
+
+    from sweeper_env.tasks import TASKS
+
+    TASKS.pop("O-B-O", None)
+    gym.registry.pop("sweeper_env/SweeperOBO-v0", None)
+
+
+def _check_obstacle(namespace, tmp_path):
+    """A scene file of the new type loads, the planner goes round it, and the env collides with it."""
     from independent import assert_legal
     from sweeper_env.env import SweeperEnv
     from sweeper_env.planner import Planner
-    from sweeper_env.scene import OBSTACLE_TYPES, Obstacle, load_scene, register_obstacle_type
+    from sweeper_env.scene import load_scene
 
-    @register_obstacle_type
-    @dataclass(frozen=True)
-    class Diamond(Obstacle):
-        """A square standing on a corner: ``center`` (2,) and ``half`` its half diagonal."""
+    file = tmp_path / "diamond.json"
+    file.write_text('{"bounds": [0, 0, 300, 300], "points": {"O": [20, 150], "A": [280, 150]},'
+                    ' "obstacles": [{"type": "diamond", "center": [150, 150], "half": 60}]}')
+    scene = load_scene(file)
+    path = Planner(scene).fastest(scene.point("O"), scene.point("A"))
+    assert_legal(scene, path, scene.point("O"), scene.point("A"))  # independent of the Diamond's code
+    assert path.length > 260 + 1  # it had to go round
+    env = SweeperEnv(scene=scene, start_heading=0.0, optimal_time="shortest")
+    env.reset(options={"start": (20, 150), "heading": 0.0})
+    for _ in range(200):
+        _, _, term, trunc, info = env.step(np.array([0.0, 0.0]))
+        if term or trunc:
+            break
+    # straight at its left corner (90, 150): the step that comes within 10 of it, 60 on, is the last
+    assert info["cause"] == "collision"
+    assert 60 < info["path_length"] <= 60 + 1.25 + 1e-9
 
-        center: np.ndarray
-        half: float
-        name: str = "diamond"
-        id: object = None
-        type_name: ClassVar[str] = "diamond"
 
-        @property
-        def corners(self):
-            c, h = self.center, self.half
-            return np.array([c + (h, 0), c + (0, h), c - (h, 0), c - (0, h)])  # counter-clockwise
+def _undo_obstacle():
+    from sweeper_env.scene import OBSTACLE_TYPES
 
-        @classmethod
-        def from_dict(cls, raw, name, oid, label):
-            return cls(np.asarray(raw["center"], float), float(raw["half"]), name=name, id=oid)
+    OBSTACLE_TYPES.pop("diamond", None)
 
-        def to_dict(self):
-            return {"type": "diamond", "center": self.center.tolist(), "half": self.half}
 
-        def bounding_box(self):
-            return self.center - self.half, self.center + self.half
+def _check_observation_part(namespace, tmp_path):
+    from sweeper_env.env import SweeperEnv
+    from sweeper_env.env.vector import SweeperVectorEnv
 
-        def edges(self):
-            return self.corners, np.roll(self.corners, -1, axis=0)
+    env = SweeperEnv(task="O-A")
+    assert env.observation_space.shape == (45,)
+    obs, info = env.reset(seed=0)
+    for _ in range(3):
+        obs, _, _, _, info = env.step(np.array([0.5, 0.2]))
+    assert obs[-1] == pytest.approx(min(info["clearance"] / 200.0, 1.0), abs=1e-6)
+    venv = SweeperVectorEnv(2, task="O-A")
+    batch, _ = venv.reset(seed=0)
+    assert batch.shape == (2, 45) and np.allclose(batch[:, -1], np.minimum(venv.core.here / 200.0, 1.0), atol=1e-6)
 
-        def clearance_circles(self, clearance):
-            normals = np.array([0.25, 0.75, 1.25, 1.75]) * np.pi  # outward normal of edge k
-            return self.corners, np.full(4, clearance), np.roll(normals, 1), np.full(4, np.pi / 2)
 
-        def outline(self, clearance=0.0, n_arc=16):
-            return np.vstack([self.corners, self.corners[:1]]) * (1 + clearance / self.half)
+def _undo_observation_part():
+    from sweeper_env.env.observation import EXTRA_PARTS
 
-        def pymunk_shapes(self, body):
-            import pymunk
+    EXTRA_PARTS[:] = [p for p in EXTRA_PARTS if p.name != "clearance"]
 
-            return [pymunk.Poly(body, [tuple(v) for v in self.corners])]
 
-        def cache_key(self):
-            return ("diamond", tuple(self.center), self.half)
+def _check_reward_term(namespace, tmp_path):
+    from sweeper_env.env import SweeperEnv
+    from sweeper_env.env.vector import SweeperVectorEnv
 
+    env = SweeperEnv(task="O-A")
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(np.array([0.5, 0.0]))
+    bonus = info["reward_terms"]["clearance_bonus"]
+    assert bonus == pytest.approx(0.01 * min(info["clearance"] - 10.0, 5.0))
+    assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+    venv = SweeperVectorEnv(2, task="O-A")
+    venv.reset(seed=0)
+    _, rewards, _, _, infos = venv.step(np.array([[0.5, 0.0], [0.5, 0.0]]))
+    assert rewards[0] == pytest.approx(reward, abs=1e-12) and "clearance_bonus" in infos["reward_terms"]
+
+
+def _undo_reward_term():
+    from sweeper_env.env.core import REWARD_TERMS
+
+    REWARD_TERMS[:] = [t for t in REWARD_TERMS if t.name != "clearance_bonus"]
+
+
+def _check_agent(namespace, tmp_path):
+    import json
+
+    from agents.evaluate import main
+
+    out = tmp_path / "straight.json"
+    assert main(["--agent", "straight", "--task", "O-A", "--episodes", "1", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["agent"] == "straight"
+
+
+def _undo_agent():
+    from agents.registry import AGENTS
+
+    AGENTS.pop("straight", None)
+
+
+def _check_algorithm(namespace, tmp_path):
+    import json
+
+    from agents.training import main
+
+    conf = tmp_path / "a2c.yml"
+    conf.write_text("sweeper_env/SweeperOA-v0:\n  n_timesteps: 64\n  n_envs: 1\n  policy: MlpPolicy\n  n_steps: 32\n")
+    out = tmp_path / "run"
+    assert main(["--algo", "a2c", "--conf-file", str(conf), "--out", str(out), "--no-progress", "--no-imitation",
+                 "--no-tracker", "--eval-episodes", "1", "--eval-freq", "64", "--checkpoint-freq", "64"]) == 0
+    assert json.loads((out / "evaluation.json").read_text())["algo"] == "a2c"
+
+
+def _undo_algorithm():
+    from agents.registry import AGENTS, SB3_ALGORITHMS
+
+    AGENTS.pop("a2c", None)
+    if "a2c" in SB3_ALGORITHMS:
+        SB3_ALGORITHMS.remove("a2c")
+
+
+@pytest.mark.parametrize("name", ["task", "obstacle", "observation-part", "reward-term", "agent", "algorithm"])
+def test_recipes_run(name, tmp_path, monkeypatch):
+    """Each recipe of docs/architecture.md, run as written, adds what it says where it says."""
+    monkeypatch.chdir(tmp_path)
+    check, undo = globals()[f"_check_{name.replace('-', '_')}"], globals()[f"_undo_{name.replace('-', '_')}"]
+    namespace: dict = {}
     try:
-        file = tmp_path / "diamond.json"
-        file.write_text('{"bounds": [0, 0, 300, 300], "points": {"O": [20, 150], "A": [280, 150]},'
-                        ' "obstacles": [{"type": "diamond", "center": [150, 150], "half": 60}]}')
-        scene = load_scene(file)
-        planner = Planner(scene)
-        path = planner.fastest(scene.point("O"), scene.point("A"))
-        assert_legal(scene, path, scene.point("O"), scene.point("A"))  # independent of the Diamond's code
-        assert path.length > 260 + 1  # it had to go round
-        env = SweeperEnv(scene=scene, start_heading=0.0, optimal_time="shortest")
-        env.reset(options={"start": (20, 150), "heading": 0.0})
-        for _ in range(200):
-            _, _, term, trunc, info = env.step(np.array([0.0, 0.0]))
-            if term or trunc:
-                break
-        # straight at its left corner (90, 150): the step that comes within 10 of it, 60 on, is the last
-        assert info["cause"] == "collision"
-        assert 60 < info["path_length"] <= 60 + 1.25 + 1e-9
+        exec(compile(recipes()[name], f"docs/architecture.md:{name}", "exec"), namespace)
+        check(namespace, tmp_path)
     finally:
-        OBSTACLE_TYPES.pop("diamond", None)
+        undo()
 
 
 def options_table(text: str) -> list[tuple[str, str]]:

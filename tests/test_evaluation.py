@@ -118,7 +118,7 @@ def test_a_stored_step_limit_ends_episodes_with_the_envs_summary():
     from agents.evaluate import evaluate as run_evaluation, make_env
 
     env = make_env("O-A", None, max_episode_steps=7)
-    assert env.unwrapped.max_episode_steps == 7 and env.spec.max_episode_steps == 7
+    assert env.unwrapped.max_episode_steps == 7
     env.close()
     summary, trajectories, _ = run_evaluation("tracker", "O-A", 1, None, "default", 0, {"max_episode_steps": 7})
     assert summary["timeouts"] == 1 and summary["per_episode"][0]["cause"] == "time_limit"

@@ -31,7 +31,7 @@ def test_seed_and_task_lists():
 def test_a_retried_trial_resumes_from_its_checkpoint(tmp_path):
     config = {"task": "O-B", "algo": "ppo", "seed": 3}
     cmd = train_command(config, tmp_path, ["--timesteps", "10"])
-    assert cmd[1].endswith("train.py") and "--resume" not in cmd
+    assert cmd[1:3] == ["-m", "agents.training"] and "--resume" not in cmd
     assert cmd[cmd.index("--seed") + 1] == "3" and cmd[cmd.index("--out") + 1] == str(tmp_path)
     (tmp_path / "checkpoints").mkdir()
     (tmp_path / "checkpoints" / "rl_model_2048_steps.zip").write_bytes(b"")

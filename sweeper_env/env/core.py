@@ -33,6 +33,9 @@ from sweeper_env.world import World
 #: Why an episode ended, by code (0: it goes on).
 CAUSES = (None, "goal", "collision", "rollover", "out_of_bounds", "time_limit")
 GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = range(len(CAUSES))
+#: The core's names for rows of its packed state.
+_ROW_NAMES = ("x", "y", "heading", "speed", "curvature", "time", "distance", "cost", "here", "min_clearance", "potential",
+              "time_limit", "penalty", "stage", "steps")
 #: Comparisons of times and limits allow this much float noise (a drive at exactly a limit is legal).
 TOL = rules.TOL
 
@@ -47,13 +50,13 @@ class RewardTerm:
 
 
 #: The step reward's terms, in the order they are summed; each step's terms are ``info["reward_terms"]``.
-#: The goal layout's sparse reward (:meth:`SweeperCore.goal_reward`) takes the ``penalty`` term from here.
-REWARD_TERMS: tuple[RewardTerm, ...] = (
+#: Appending one adds it to every env made from then on, single and vector alike.
+REWARD_TERMS: list[RewardTerm] = [
     RewardTerm("time", lambda cfg: 1.0, lambda s, core: -s.elapsed),
     RewardTerm("shaping", lambda cfg: cfg.shaping, lambda s, core: (s.potential_before - s.potential_after) / core.v0),
     RewardTerm("near", lambda cfg: cfg.near_penalty, lambda s, core: -s.elapsed * s.near_depth),
     RewardTerm("penalty", lambda cfg: 1.0, lambda s, core: np.where(s.failed, -core.penalty, 0.0)),
-)
+]
 
 
 @dataclass
@@ -104,12 +107,7 @@ class SweeperCore:
         # so every update is in place
         self.state_f = np.zeros((ks.N_FLOAT, n))
         self.state_i = np.zeros((ks.N_INT, n), np.int64)
-        f, i = self.state_f, self.state_i
-        self.x, self.y, self.heading, self.speed, self.curvature = f[ks.X], f[ks.Y], f[ks.HEADING], f[ks.SPEED], f[ks.CURVATURE]
-        self.time, self.distance, self.cost, self.here = f[ks.TIME], f[ks.DISTANCE], f[ks.COST], f[ks.HERE]
-        self.min_clearance, self.potential = f[ks.MIN_CLEARANCE], f[ks.POTENTIAL]
-        self.time_limit, self.penalty = f[ks.TIME_LIMIT], f[ks.PENALTY]
-        self.stage, self.steps = i[ks.STAGE], i[ks.STEPS]
+        self._name_rows()
         self.targets = np.zeros((n, t, 2))
         self.n_targets = np.full(n, t, np.int64)
         self.aimed = np.zeros((n, 2))
@@ -120,6 +118,24 @@ class SweeperCore:
         self.compiled = kernels.AVAILABLE
         self._everyone = np.ones(self.n, np.bool_)
         self._corners: np.ndarray | None = None  # the route corners at the robots' positions, once computed
+
+    def _name_rows(self) -> None:
+        f, i = self.state_f, self.state_i
+        self.x, self.y, self.heading, self.speed, self.curvature = f[ks.X], f[ks.Y], f[ks.HEADING], f[ks.SPEED], f[ks.CURVATURE]
+        self.time, self.distance, self.cost, self.here = f[ks.TIME], f[ks.DISTANCE], f[ks.COST], f[ks.HERE]
+        self.min_clearance, self.potential = f[ks.MIN_CLEARANCE], f[ks.POTENTIAL]
+        self.time_limit, self.penalty = f[ks.TIME_LIMIT], f[ks.PENALTY]
+        self.stage, self.steps = i[ks.STAGE], i[ks.STEPS]
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for name in _ROW_NAMES:  # views of state_f / state_i: a pickle would make them copies
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._name_rows()
 
     # -- episodes --------------------------------------------------------------------------------------
 
@@ -132,6 +148,9 @@ class SweeperCore:
             self.rows.release(i)
         potentials = self.rows.build(self.sampler, robots, drawn)
         episodes = [self.sampler.finish(d, p) for d, p in zip(drawn, potentials)]
+        if self.config.optimal_time == "fastest":
+            for ep in episodes:  # the yardstick, computed beside the episode (sweeper_env.env.yardstick)
+                ep.prefetch()
         here = self.world.clearances(np.array([ep.start for ep in episodes]).reshape(-1, 2))
         for i, ep, h in zip(robots, episodes, here):
             self._place(i, ep, float(h))

@@ -56,8 +56,30 @@ class Episode:
         """The fastest path for this episode: {"time", "length", "start_heading", "pieces"}, computed on
         first use (only a successful episode needs it)."""
         if "optimum" not in self._lazy:
-            self._lazy["optimum"] = optimum.fastest(self.scene, list(self.points), self.optimum_heading)
+            prefetch = self._lazy.pop("prefetch", None)
+            payload = prefetch.result() if prefetch is not None else None  # the worker's, if it has it
+            if payload is None:
+                payload = optimum.fastest(self.scene, list(self.points), self.optimum_heading)
+            self._lazy["optimum"] = payload
         return self._lazy["optimum"]
+
+    def prefetch(self) -> None:
+        """Ask the yardstick worker (:mod:`sweeper_env.env.yardstick`) for this episode's optimum now, unless
+        this process has it already: by the episode's end it is ready, or nearly."""
+        if "optimum" in self._lazy or "prefetch" in self._lazy:
+            return
+        points, heading = list(self.points), self.optimum_heading
+        if not optimum.known(self.scene, points, heading):
+            from sweeper_env.env.yardstick import Prefetch
+
+            pts, h = optimum.rounded(points, heading)
+            self._lazy["prefetch"] = Prefetch(self.scene, pts, h)
+
+    def withdraw(self) -> None:
+        """The episode failed: its optimum is not needed (the worker drops the request)."""
+        prefetch = self._lazy.pop("prefetch", None)
+        if prefetch is not None:
+            prefetch.withdraw()
 
     @property
     def shortest(self) -> Path:
@@ -126,7 +148,9 @@ def episode_summary(state: RobotState, episode: Episode, cause: str, optimal_tim
     gives it on demand)."""
     success = cause == "goal"
     best_length = best_time = math.nan
-    if success:
+    if not success:
+        episode.withdraw()
+    else:
         try:
             best_length = episode.shortest.length
             best_time = episode.optimum["time"] if optimal_time == "fastest" else episode.shortest.duration(episode.scene.max_speed)

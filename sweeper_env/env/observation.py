@@ -112,6 +112,9 @@ def default_parts(n_rays: int) -> list[Part]:
     ]
 
 
+#: Parts added after the default ones (and the route hint) in every env made from now on: the place to add
+#: an observation part without editing :func:`default_parts` (``docs/architecture.md``).
+EXTRA_PARTS: list[Part] = []
 #: The parts the compiled observation (:func:`sweeper_env.kernels.step.observe`) computes in one loop, in
 #: this order, when an observation starts with them (the route hint may follow); other parts come from their
 #: own batch functions.

@@ -28,6 +28,7 @@ import tempfile
 import threading
 import time
 import warnings
+from collections import OrderedDict
 from contextlib import suppress
 from functools import lru_cache
 from pathlib import Path as FilePath
@@ -80,7 +81,7 @@ def _cache_dir() -> FilePath | None:
     return FilePath(where) if where else None
 
 
-def _rounded(points, heading):
+def rounded(points, heading):
     return tuple(tuple(round(float(c), 9) for c in p) for p in points), None if heading is None else round(float(heading), 12)
 
 
@@ -185,8 +186,29 @@ def _key(scene: Scene, points: tuple, heading: float | None) -> str:
     return f"{_scene_key(scene)}-{hashlib.sha256(repr((points, heading)).encode()).hexdigest()[:16]}"
 
 
-@lru_cache(maxsize=256)
+#: The answers of this process, most recent last (at most _MEMORY_SIZE).
+_memory: "OrderedDict[tuple, dict]" = OrderedDict()
+_MEMORY_SIZE = 256
+
+
 def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
+    mkey = (scene, points, heading)
+    payload = _memory.get(mkey)
+    if payload is None:
+        payload = _memory[mkey] = _fastest_computed(scene, points, heading)
+        while len(_memory) > _MEMORY_SIZE:
+            _memory.popitem(last=False)
+    else:
+        _memory.move_to_end(mkey)
+    return payload
+
+
+def known(scene: Scene, points, heading: float | None) -> bool:
+    """Whether this process already holds the fastest path of the query (no optimisation to wait for)."""
+    return (scene, *rounded(points, heading)) in _memory
+
+
+def _fastest_computed(scene: Scene, points: tuple, heading: float | None) -> dict:
     key = _key(scene, points, heading)
     query = {"points": [list(p) for p in points], "heading": heading}
     folder = _cache_dir()
@@ -241,10 +263,20 @@ class _notice:
             self._say()
 
 
-def fastest(scene: Scene, points, heading: float | None) -> dict:
-    """{"time", "length", "start_heading", "pieces"} of the fastest path (or tour) through ``points``."""
-    pts, h = _rounded(points, heading)
-    return _fastest_cached(scene, pts, h)
+def fastest(scene: Scene, points, heading: float | None, margin: float = 0.0) -> dict:
+    """{"time", "length", "start_heading", "pieces"} of the fastest path (or tour) through ``points``; with
+    ``margin`` > 0, one that keeps that much more than the scene's clearance (a SceneError where a point
+    lies within the wider margin, a PlanningError where no such path exists)."""
+    pts, h = rounded(points, heading)
+    return _fastest_cached(widened(scene, margin) if margin else scene, pts, h)
+
+
+@lru_cache(maxsize=32)
+def widened(scene: Scene, margin: float) -> Scene:
+    """``scene`` with ``margin`` more clearance (one object per scene and margin, so caches keep finding it)."""
+    import dataclasses
+
+    return dataclasses.replace(scene, clearance=scene.clearance + float(margin))
 
 
 @lru_cache(maxsize=1024)
@@ -258,5 +290,5 @@ def _shortest_cached(scene: Scene, points: tuple, heading: float | None):
 
 def shortest(scene: Scene, points, heading: float | None):
     """The shortest path (or smooth tour) through ``points`` from ``heading`` (a :class:`Path`)."""
-    pts, h = _rounded(points, heading)
+    pts, h = rounded(points, heading)
     return _shortest_cached(scene, pts, h)

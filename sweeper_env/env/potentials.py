@@ -40,6 +40,13 @@ class PotentialRows:
         self.rest = np.zeros((n_robots, n_targets))  # the remaining legs' length after each stage
         self._holding = np.zeros(n_robots, bool)
 
+    def __setstate__(self, state):
+        # a pickle copies the pooled potentials' grids apart from the pool: point them at their rows again
+        self.__dict__.update(state)
+        for row, leg in enumerate(self._leg):
+            if leg is not None and self._pooled[row]:
+                self._point(leg, row)
+
     # -- rows --------------------------------------------------------------------------------------------
 
     def _new_row(self) -> int:

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import CAUSES, SweeperCore
 from sweeper_env.env.episode import Episode, RobotState
-from sweeper_env.env.observation import Observation, default_parts, route_part
+from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, route_part
 from sweeper_env.env.rules import STRAIGHT
 from sweeper_env.scene import Scene
 from sweeper_env.world import ray_offsets
@@ -54,7 +54,7 @@ class SweeperEnv(gym.Env):
     | `safety_margin` | `0.0` | a stricter rule to train under: a motion closer than the clearance + this is a collision, and random starts and headings keep it too (evaluate with 0, the task's rule; the optimum stays the task's) |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
-    | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids pass their TimeLimit's count) |
+    | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids set none: an episode ends at its own time limit) |
     | `route_hint` | `False` | add the `route` part: bearing (cos, sin) and distance / diagonal of the shortest route's next corner (not the path; `SweeperRandom-v0` turns it on) |
 
     ## Action Space
@@ -163,48 +163,6 @@ class SweeperEnv(gym.Env):
         self._done = False
         self._trail: list[tuple[float, float]] = []
         self._renderer = None
-
-    # -- the options, by the names agents and older code read ---------------------------------------------
-
-    @property
-    def dt(self) -> float:
-        return self.config.dt
-
-    @property
-    def v0(self) -> float:
-        return self.config.v0
-
-    @property
-    def k_max(self) -> float:
-        return self.config.k_max
-
-    @property
-    def n_rays(self) -> int:
-        return self.config.n_rays
-
-    @property
-    def lidar_range(self) -> float:
-        return self.config.lidar_range
-
-    @property
-    def goal_tolerance(self) -> float:
-        return self.config.goal_tolerance
-
-    @property
-    def time_limit_factor(self) -> float:
-        return self.config.time_limit_factor
-
-    @property
-    def terminate_on_violation(self) -> bool:
-        return self.config.terminate_on_violation
-
-    @property
-    def speed_limiter(self) -> bool:
-        return self.config.speed_limiter
-
-    @property
-    def diagonal(self) -> float:
-        return self.config.diagonal
 
     # -- read-only views for agents, renderers and evaluation --------------------------------------------
 
@@ -341,9 +299,23 @@ class SweeperEnv(gym.Env):
         return state
 
 
+#: The options and derived constants an env shows as read-only attributes (``env.unwrapped.dt``, ...), by the
+#: names agents read them under, each the config's value.
+CONFIG_VIEWS = {"dt": "dt", "v0": "v0", "k_max": "k_max", "n_rays": "n_rays", "lidar_range": "lidar_range",
+                "lidar_fov": "lidar_fov", "goal_tolerance": "goal_tolerance", "time_limit_factor": "time_limit_factor",
+                "terminate_on_violation": "terminate_on_violation", "speed_limiter": "speed_limiter",
+                "start_heading": "start_heading", "shaping": "shaping", "penalty": "penalty",
+                "near_penalty": "near_penalty", "near_margin": "near_margin", "safety_margin": "safety_margin",
+                "field_spacing": "field_spacing", "route_hint": "route_hint", "diagonal": "diagonal",
+                "clearance_limit": "clearance_limit", "max_episode_steps": "step_cap"}
+for _name, _field in CONFIG_VIEWS.items():
+    setattr(SweeperEnv, _name, property(lambda self, f=_field: getattr(self.config, f), doc=f"The config's ``{_field}``."))
+
+
 def observation_of(config: EnvConfig) -> Observation:
     """The observation of a configuration: the default parts, and the route hint where asked for."""
-    return Observation(default_parts(config.n_rays) + ([route_part()] if config.route_hint else []), config.obs_mode)
+    parts = default_parts(config.n_rays) + ([route_part()] if config.route_hint else []) + list(EXTRA_PARTS)
+    return Observation(parts, config.obs_mode)
 
 
 def _checked(action) -> np.ndarray:

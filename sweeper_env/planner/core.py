@@ -207,9 +207,9 @@ def _positive(name: str, value) -> float:
     return float(value)
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=8)
 def planner_for(scene: Scene) -> Planner:
-    """A shared planner per scene object (scenes are immutable)."""
+    """A shared planner per scene (scenes are values: equal scenes share one)."""
     return Planner(scene)
 
 

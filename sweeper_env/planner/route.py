@@ -332,7 +332,9 @@ class RouteModel:
         return out
 
     def path(self, x: np.ndarray) -> Path:
-        return Path.of([p for p, _ in self.pieces(x)], min_length=0.0)
+        # pieces shorter than 1e-9 go: a turn that sweeps nothing (a start heading that is already the route's)
+        # is an arc of float-noise sweep, whose sign, and so its direction, is noise too (a heading "jump" of pi)
+        return Path.of([p for p, _ in self.pieces(x)], min_length=1e-9)
 
     def turn_of_piece(self, tag) -> int:
         """The turn a piece belongs to (a line: the turn it leaves, -1 for the start point)."""

@@ -116,8 +116,27 @@ class Scene:
 
     def cache_key(self) -> tuple:
         """A value that changes whenever anything the planner reads does."""
-        return (tuple(self.bounds), self.clearance, self.max_speed, self.min_turn_radius,
-                tuple(o.cache_key() for o in self.obstacles))
+        key = self.__dict__.get("_cache_key")
+        if key is None:  # the scene is frozen: computed once
+            key = (tuple(self.bounds), self.clearance, self.max_speed, self.min_turn_radius,
+                   tuple(o.cache_key() for o in self.obstacles))
+            self.__dict__["_cache_key"] = key
+        return key
+
+    def _content(self) -> tuple:
+        return self.cache_key(), tuple(sorted(self.points.items())), self.name
+
+    # Scenes are values: two built alike (a file loaded twice, a scene with a margin added twice) are equal and
+    # hash alike, so every cache keyed by a scene (planners, optima, potentials) finds the other's answers.
+    def __eq__(self, other) -> bool:
+        return self is other or (isinstance(other, Scene) and self._content() == other._content())
+
+    def __hash__(self) -> int:
+        h = self.__dict__.get("_hash")
+        if h is None:
+            h = hash(self._content())
+            self.__dict__["_hash"] = h
+        return h
 
     def obstacle_distances(self, points: np.ndarray) -> np.ndarray:
         """Exact Euclidean distance from each of ``points`` (N, 2) to each obstacle: (N, n_obstacles).

@@ -1,0 +1,233 @@
+"""The episodes' yardsticks computed beside the env: a worker process optimises each episode's fastest path
+from its reset on, so an episode that ends in success finds its optimum ready, or nearly.
+
+A fastest path takes about 10 ms to optimise; a policy that succeeds reaches the goal in a few hundred
+steps of tens of microseconds each, so computing the yardstick at the end cost it 30-50 % of its env time.
+The worker is a plain ``python -m sweeper_env.env.yardstick`` child (never a re-import of the user's main
+module, as multiprocessing's spawn would do), started on the first request and fed through its pipes. The
+answer is the planner's own, so it equals what the env would compute in-process (``tests/test_yardstick.py``).
+
+At an episode's end the env takes the worker's answer if it is there, waits for it if the worker is on it,
+and otherwise computes it in-process (telling the worker to drop it): it never waits for work that has not
+started. A failed episode withdraws its request. No worker is started inside a daemonic process (the
+sub-processes of Gymnasium's ``AsyncVectorEnv`` and Stable-Baselines3's ``SubprocVecEnv``), with
+``SWEEPER_ENV_YARDSTICK_WORKER=0``, or where starting one fails: the env then computes as before.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import struct
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+#: Requests waiting or running in the worker beyond which new ones are not sent (computed in-process if
+#: needed): a vector env of thousands of robots ends more episodes than one worker can optimise.
+MAX_PENDING = 8
+_HEADER = struct.Struct("!I")
+
+
+def _send(stream, message) -> None:
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    stream.write(_HEADER.pack(len(data)) + data)
+    stream.flush()
+
+
+def _receive(stream):
+    head = stream.read(_HEADER.size)
+    if len(head) < _HEADER.size:
+        raise EOFError
+    (size,) = _HEADER.unpack(head)
+    return pickle.loads(stream.read(size))
+
+
+class Worker:
+    """The main process's side: requests by id, answers collected by a reader thread."""
+
+    def __init__(self):
+        root = str(Path(__file__).resolve().parents[2])  # where sweeper_env is imported from
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
+        self._proc = subprocess.Popen([sys.executable, "-m", "sweeper_env.env.yardstick"], stdin=subprocess.PIPE,
+                                      stdout=subprocess.PIPE, env=env)
+        self._lock = threading.Condition()
+        self._started: set[int] = set()
+        self._done: dict[int, tuple[bool, object]] = {}
+        self._pending: set[int] = set()
+        self._next = 0
+        self.alive = True
+        threading.Thread(target=self._read, name="sweeper-yardstick", daemon=True).start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                kind, rid, value = _receive(self._proc.stdout)
+                with self._lock:
+                    if kind == "started":
+                        self._started.add(rid)
+                    else:
+                        self._started.discard(rid)
+                        if rid in self._pending:  # still wanted (a withdrawn one's answer is dropped)
+                            self._pending.discard(rid)
+                            self._done[rid] = (kind == "done", value)
+                    self._lock.notify_all()
+        except (EOFError, OSError, pickle.UnpicklingError):
+            with self._lock:
+                self.alive = False
+                self._lock.notify_all()
+
+    def submit(self, scene, points, heading) -> int | None:
+        """Send a request; its id, or None when the worker is gone or busy with enough already."""
+        with self._lock:
+            if not self.alive or len(self._pending) >= MAX_PENDING:
+                return None
+            rid = self._next
+            self._next += 1
+            self._pending.add(rid)
+        try:
+            _send(self._proc.stdin, ("fastest", rid, (scene, points, heading)))
+        except (OSError, ValueError):
+            with self._lock:
+                self.alive = False
+                self._pending.discard(rid)
+            return None
+        return rid
+
+    def take(self, rid: int, queued: bool = False):
+        """(True, answer) if the worker has answered ``rid`` or is working on it (waited for), (False, None)
+        if it has not started it (it is withdrawn: compute it yourself), unless ``queued``: then that is
+        waited for too. An answer may be an exception (:class:`_Raised`)."""
+        with self._lock:
+            while rid in self._pending and (queued or rid in self._started) and self.alive:
+                self._lock.wait()
+            if rid in self._done:
+                ok, value = self._done.pop(rid)
+                return True, (value if ok else _Raised(value))
+        self.withdraw(rid)
+        return False, None
+
+    def withdraw(self, rid: int) -> None:
+        """The answer to ``rid`` is no longer wanted."""
+        with self._lock:
+            self._pending.discard(rid)
+            self._done.pop(rid, None)
+            alive = self.alive
+        if alive:
+            try:
+                _send(self._proc.stdin, ("withdraw", rid, None))
+            except (OSError, ValueError):
+                pass
+
+    def close(self) -> None:
+        try:
+            self._proc.stdin.close()
+        except OSError:
+            pass
+
+
+class _Raised:
+    """An exception the worker's planner raised (a PlanningError, say), to raise in the caller."""
+
+    def __init__(self, exc: BaseException):
+        self.exc = exc
+
+
+_worker: Worker | None = None
+_worker_failed = False
+
+
+def worker() -> Worker | None:
+    """This process's worker, started on first use; None where none may or can run."""
+    global _worker, _worker_failed
+    if _worker is not None and _worker.alive:
+        return _worker
+    if _worker_failed or os.environ.get("SWEEPER_ENV_YARDSTICK_WORKER", "1") == "0":
+        return None
+    import multiprocessing
+
+    if multiprocessing.current_process().daemon:
+        return None  # a vector env's sub-process: one worker per such process would crowd the machine
+    try:
+        _worker = Worker()
+    except OSError:
+        _worker_failed = True
+        return None
+    import atexit
+
+    atexit.register(_worker.close)
+    return _worker
+
+
+class Prefetch:
+    """One episode's request: :meth:`result` gives the optimum (the worker's, or None to compute it here)."""
+
+    def __init__(self, scene, points, heading):
+        self._worker = worker()
+        self._rid = self._worker.submit(scene, points, heading) if self._worker is not None else None
+
+    def result(self):
+        """The worker's answer (a payload dict), or None if it has none: compute it in-process then."""
+        if self._rid is None:
+            return None
+        rid, self._rid = self._rid, None
+        ok, value = self._worker.take(rid)
+        if isinstance(value, _Raised):
+            raise value.exc
+        return value if ok else None
+
+    def withdraw(self) -> None:
+        if self._rid is not None:
+            self._worker.withdraw(self._rid)
+            self._rid = None
+
+
+def serve(stdin=None, stdout=None) -> None:
+    """The worker's loop: answer requests in order, skipping withdrawn ones, until stdin closes."""
+    from collections import deque
+
+    from sweeper_env.env import optimum
+
+    stdin, stdout = stdin or sys.stdin.buffer, stdout or sys.stdout.buffer
+    queue: deque = deque()
+    withdrawn: set[int] = set()
+    lock = threading.Condition()
+    closed = []
+
+    def read() -> None:
+        try:
+            while True:
+                kind, rid, args = _receive(stdin)
+                with lock:
+                    if kind == "withdraw":
+                        withdrawn.add(rid)
+                    else:
+                        queue.append((rid, args))
+                    lock.notify()
+        except (EOFError, OSError):
+            with lock:
+                closed.append(True)
+                lock.notify()
+
+    threading.Thread(target=read, daemon=True).start()
+    while True:
+        with lock:
+            while not queue and not closed:
+                lock.wait()
+            if not queue:
+                return
+            rid, args = queue.popleft()
+            if rid in withdrawn:
+                withdrawn.discard(rid)
+                continue
+        _send(stdout, ("started", rid, None))
+        try:
+            answer = ("done", rid, optimum.fastest(*args))
+        except Exception as exc:  # the planner's refusal travels back as the exception it is
+            answer = ("failed", rid, exc)
+        _send(stdout, answer)
+
+
+if __name__ == "__main__":
+    serve()

@@ -1,0 +1,113 @@
+"""The yardstick worker: its answers are the planner's own, it never makes an episode wait for work it has
+not started, and where it cannot run the env computes the optimum itself."""
+
+import io
+import threading
+
+import numpy as np
+import pytest
+
+from sweeper_env.env import SweeperEnv, optimum, yardstick
+from sweeper_env.scene import default_scene
+
+
+def queries(n: int, seed: int = 31):
+    env = SweeperEnv(task="random")
+    out = []
+    for k in range(n):
+        points, heading, _ = env.draw_episode(seed=seed + k)
+        out.append(optimum.rounded(points, heading))
+    return out
+
+
+def test_worker_answers_equal_the_in_process_planner(monkeypatch, tmp_path):
+    monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    worker = yardstick.Worker()
+    try:
+        scene = default_scene()
+        asked = queries(4)
+        ids = [worker.submit(scene, pts, h) for pts, h in asked]
+        assert None not in ids
+        for rid, (pts, h) in zip(ids, asked):
+            ok, answer = worker.take(rid, queued=True)
+            assert ok
+            expected = optimum._fastest_computed(scene, pts, h)
+            assert answer["time"] == expected["time"] and answer["pieces"] == expected["pieces"]
+    finally:
+        worker.close()
+
+
+def test_serve_skips_withdrawn_requests_and_sends_planning_errors_back():
+    """The worker's loop, run in this process on in-memory pipes."""
+    scene = default_scene()
+    (pts, h), = queries(1, seed=77)
+    requests = io.BytesIO()
+    yardstick._send(requests, ("fastest", 0, (scene, pts, h)))
+    yardstick._send(requests, ("withdraw", 1, None))
+    yardstick._send(requests, ("fastest", 1, (scene, pts, h)))  # withdrawn before it arrived: skipped
+    yardstick._send(requests, ("fastest", 2, (scene, ((0.0, 0.0), (0.0, 0.0)), None)))  # start = goal: refused
+    requests.seek(0)
+
+    class Sink(io.BytesIO):
+        def close(self):  # keep the bytes readable after serve() returns
+            pass
+
+    answers = Sink()
+    done = threading.Event()
+
+    def run():
+        yardstick.serve(requests, answers)
+        done.set()
+
+    threading.Thread(target=run, daemon=True).start()
+    assert done.wait(120)
+    answers.seek(0)
+    got = []
+    while True:
+        try:
+            got.append(yardstick._receive(answers))
+        except EOFError:
+            break
+    kinds = [(k, rid) for k, rid, _ in got]
+    assert kinds == [("started", 0), ("done", 0), ("started", 2), ("failed", 2)]
+    assert got[1][2]["time"] == optimum._fastest_computed(scene, pts, h)["time"]
+    assert isinstance(got[3][2], ValueError)
+
+
+@pytest.mark.parametrize("worker_on", ["1", "0"])
+def test_episodes_report_the_same_yardstick_with_and_without_the_worker(worker_on, monkeypatch, tmp_path):
+    from agents.rollout import rollout
+    from agents.tracker import Tracker
+
+    monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    monkeypatch.setenv("SWEEPER_ENV_YARDSTICK_WORKER", worker_on)
+    monkeypatch.setattr(yardstick, "_worker", None)
+    env = SweeperEnv(task="random", speed_limiter=True)
+    info, _ = rollout(env, Tracker(), seed=5)
+    assert info["cause"] == "goal"
+    pts, h = optimum.rounded(list(env.episode.points), env.episode.heading)
+    assert info["optimal_time"] == optimum._fastest_computed(env.scene, pts, h)["time"]
+    assert (yardstick._worker is not None) == (worker_on == "1")
+
+
+def test_no_worker_inside_a_daemonic_process(monkeypatch):
+    import multiprocessing
+
+    monkeypatch.setattr(yardstick, "_worker", None)
+    monkeypatch.setattr(multiprocessing.current_process(), "daemon", True, raising=False)
+    assert yardstick.worker() is None
+    prefetch = yardstick.Prefetch(default_scene(), ((0.0, 0.0), (300.0, 300.0)), None)
+    assert prefetch.result() is None  # nothing asked: the env computes it itself
+
+
+def test_a_failed_episode_withdraws_its_request(monkeypatch):
+    withdrawn = []
+    monkeypatch.setattr(yardstick.Prefetch, "withdraw", lambda self: withdrawn.append(True))
+    env = SweeperEnv(task="random")
+    env.reset(seed=3)
+    assert "prefetch" in env.episode._lazy or not yardstick.worker()
+    while True:
+        _, _, term, trunc, info = env.step(np.array([1.0, 1.0]))  # full speed, tightest turn: a rollover
+        if term or trunc:
+            break
+    assert info["cause"] != "goal" and (withdrawn or yardstick.worker() is None)
