@@ -21,6 +21,8 @@ import numpy as np
 from .base import Agent
 from .registry import AGENTS, make_agent
 from .rollout import rollout
+from sweeper_env.env.episode import NO_VALUE
+from sweeper_env.planner import PlanningError
 from sweeper_env.tasks import TASKS
 
 PRETRAINED = FilePath(__file__).parent / "pretrained"
@@ -131,28 +133,37 @@ def mean_ci(values) -> tuple[float, float, float]:
     return float(v.mean()), float(v.mean() - half), float(v.mean() + half)
 
 
+def _known(value):
+    """A figure of an info, or None (null in JSON) for the env's sentinel of a figure that does not exist."""
+    return None if value is None or value == NO_VALUE or (isinstance(value, float) and math.isnan(value)) else value
+
+
 def summarize(infos: list[dict], task: str, agent: str) -> dict:
     ok = [i for i in infos if i["is_success"]]
+    judged = [i for i in ok if _known(i["time_ratio"]) is not None]  # a success with a yardstick to judge by
     n = len(infos)
-    time_ratio = mean_ci([i["time_ratio"] for i in ok])
-    length_ratio = mean_ci([i["length_ratio"] for i in ok])
+    time_ratio = mean_ci([i["time_ratio"] for i in judged])
+    length_ratio = mean_ci([i["length_ratio"] for i in judged])
     summary = {
         "task": task, "agent": agent, "episodes": n, "success_rate": len(ok) / n,
         "success_rate_ci95": list(wilson(len(ok), n)),
         "time_mean": mean_ci([i["path_time"] for i in ok])[0], "length_mean": mean_ci([i["path_length"] for i in ok])[0],
         "time_ratio_mean": time_ratio[0], "time_ratio_ci95": list(time_ratio[1:]),
-        "time_ratio_p90": float(np.percentile([i["time_ratio"] for i in ok], 90)) if ok else math.nan,
+        "time_ratio_p90": float(np.percentile([i["time_ratio"] for i in judged], 90)) if judged else math.nan,
         "length_ratio_mean": length_ratio[0], "length_ratio_ci95": list(length_ratio[1:]),
-        "optimal_time_mean": mean_ci([i["optimal_time"] for i in ok])[0],
-        "optimal_length_mean": mean_ci([i["optimal_length"] for i in ok])[0],
+        "optimal_time_mean": mean_ci([i["optimal_time"] for i in judged])[0],
+        "optimal_length_mean": mean_ci([i["optimal_length"] for i in judged])[0],
+        # successes the planner finds no legal path for (from a heading it refuses): no yardstick to judge by
+        "no_yardstick": len(ok) - len(judged),
         "min_clearance": float(min(i["min_clearance"] for i in infos)),
     }
     for cause, key in zip(CAUSES, ("collisions", "rollovers", "timeouts", "out_of_bounds")):
         count = sum(i["cause"] == cause for i in infos)
         summary[key] = count
         summary[f"{key}_ci95"] = [v * n for v in wilson(count, n)]
-    summary["per_episode"] = [{"cause": i["cause"], "time_ratio": i["time_ratio"], "length_ratio": i["length_ratio"],
-                               "path_time": i["path_time"], "optimal_time": i["optimal_time"]} for i in infos]
+    summary["per_episode"] = [{"cause": i["cause"], "time_ratio": _known(i["time_ratio"]),
+                               "length_ratio": _known(i["length_ratio"]), "path_time": i["path_time"],
+                               "optimal_time": _known(i["optimal_time"])} for i in infos]
     return summary
 
 
@@ -167,7 +178,10 @@ def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="de
     env = make_env(task, heading, **kwargs)
     infos, trajectories = run_episodes(make_agent(agent, model), env, episodes, seed, queries)
     base = env.unwrapped
-    best = (base.scene, base.optimum["pieces"])
+    try:
+        best = (base.scene, base.optimum["pieces"])
+    except PlanningError:  # the last episode's heading has no legal path: the picture goes without an optimum
+        best = (base.scene, [])
     env.close()
     return summarize(infos, task, agent), trajectories, best
 
@@ -196,8 +210,9 @@ def plot_trajectories(filename, optimum_info, runs: dict[str, list[np.ndarray]],
     scene, pieces = optimum_info
     fig, ax = plt.subplots(figsize=(7, 7))
     draw_scene(ax, scene)
-    best = Path.from_dicts(pieces).sample(1.0)
-    ax.plot(best[:, 0], best[:, 1], color="black", lw=2.5, alpha=0.5, label="planner: fastest")
+    if pieces:
+        best = Path.from_dicts(pieces).sample(1.0)
+        ax.plot(best[:, 0], best[:, 1], color="black", lw=2.5, alpha=0.5, label="planner: fastest")
     for name, trajs in runs.items():
         colour = AGENTS[name].colour if name in AGENTS else "tab:gray"
         for i, t in enumerate(trajs):
@@ -217,8 +232,8 @@ def main(argv=None) -> int:
     src.add_argument("--model", help="a trained model .zip (from train.py's run directory)")
     src.add_argument("--pretrained", action="store_true", help="the model shipped in agents/pretrained/ for --task")
     ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--queries", type=FilePath, help="run exactly these episodes: a JSON list of "
-                    '{"start": [x, y], "heading": rad, "goal": [x, y]} (e.g. agents/suites/random-200.json)')
+    ap.add_argument("--queries", help="run exactly these episodes: a JSON list of "
+                    '{"start": [x, y], "heading": rad, "goal": [x, y]}, or a shipped suite by name (random-200)')
     ap.add_argument("--start-heading", default="default", choices=["default", "random"],
                     help="the task's own start heading (default; for the fixed tasks the fastest path's) or a seeded "
                     "random legal heading per episode, whatever heading the model was trained with")

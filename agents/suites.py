@@ -38,9 +38,27 @@ def draw(episodes: int, seed: int, **env_kwargs) -> list[dict]:
     return out
 
 
+def shipped() -> list[str]:
+    """The names of the suites shipped with the package (``random-200``, ...)."""
+    return sorted(p.stem for p in SUITES.glob("*.json"))
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    """A suite file: ``name_or_path`` itself if it is a file, else the shipped suite of that name; a
+    ValueError naming the shipped ones if neither."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped_file = SUITES / f"{path.name.removesuffix('.json')}.json"
+    if path.parent == Path(".") and shipped_file.is_file():
+        return shipped_file
+    raise ValueError(f"query file {name_or_path}: no such file, nor a shipped suite (shipped: {', '.join(shipped())})")
+
+
 def load(path: str | Path) -> list[dict]:
-    """A query file's episodes, each checked to be {"start": [x, y], "heading": rad, "goal": [x, y]}."""
-    path = Path(path)
+    """A query file's episodes (or a shipped suite's, by name), each checked to be {"start": [x, y],
+    "heading": rad, "goal": [x, y]}."""
+    path = resolve(path)
     try:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:

@@ -3,8 +3,9 @@
 Prints, beside the figures of the planner before the any-query rewrite (commit 5043b48, measured on this
 machine), the graph build, shortest and start-heading queries, the smooth tour, the fastest paths of the
 paper's tasks and the tour with their times, fastest paths on seeded random queries (with and without a
-start heading), the README table from a cold start, and distance-to-go throughput with the grid field's
-measured error. Then the planner build and one shortest query by obstacle count: the default scene's 12,
+start heading) and the README table from a cold start, each twice: as the machine is, and with a second
+process loading it (fastest paths in a loop, with its BLAS threads as they come: a user's training, say;
+the planner pins its own to one). Then distance-to-go throughput with the grid field's measured error. Then the planner build and one shortest query by obstacle count: the default scene's 12,
 and seeded random scenes of 50, 200 and 1,000 (beside the build before broad-phase culling, commit 04a5e5c).
 Nothing here reads the optimum cache.
 """
@@ -72,12 +73,63 @@ def scaling() -> None:
         row("  one shortest query", f"{t * 1e3:.1f} ms ({p.length:.2f})", before[1])
 
 
+def optimiser_rows(planner, scene, queries) -> list[tuple[str, str, str]]:
+    """(name, figure, before) of the rows the optimiser decides: the paper's fastest paths, the tour, the random
+    queries and the README table from a cold process."""
+    o, a, b, c = (scene.point(k) for k in "OABC")
+    out = []
+    for name, goal in (("O-A", a), ("O-B", b), ("O-C", c)):
+        t, p = timed(lambda: planner.fastest(o, goal), 3)
+        out.append((f"fastest {name}", f"{t * 1e3:.1f} ms ({p.duration(scene.max_speed):.4f} s)", BEFORE[f"fastest {name}"]))
+    t, p = timed(lambda: planner.fastest_tour([o, a, b, c, o]), 3)
+    out.append(("fastest tour O-A-B-C-O", f"{t:.3f} s ({p.duration(scene.max_speed):.4f} s)", BEFORE["fastest tour"]))
+    times, errors = {False: [], True: []}, 0
+    for start, goal, heading in queries:
+        t0 = time.perf_counter()
+        try:
+            planner.fastest(start, goal, heading)
+        except PlanningError:
+            errors += 1  # no legal path leaves that heading (facing a wall or a margin up close)
+        times[heading is not None].append(time.perf_counter() - t0)
+    every = np.array(times[False] + times[True]) * 1e3
+    out.append((f"fastest, {len(queries)} random queries", f"median {np.median(every):.1f} ms", BEFORE["random median"]))
+    out.append(("", f"p90 {np.percentile(every, 90):.1f} ms", ""))
+    out.append(("", f"worst {every.max():.1f} ms", BEFORE["random max"]))
+    for with_heading in (False, True):
+        ms = np.array(times[with_heading]) * 1e3
+        out.append((f"  {'with' if with_heading else 'without'} a start heading",
+                    f"median {np.median(ms):.1f}, worst {ms.max():.1f} ms", ""))
+    out.append(("  no legal path (PlanningError)", f"{errors} of {len(queries)}", BEFORE["random errors"] + " raised a crash"))
+    env = {**os.environ, "SWEEPER_ENV_CACHE": ""}
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "sweeper_env.planner"], check=True, capture_output=True, env=env)
+    out.append(("README table, cold process", f"{time.perf_counter() - t0:.2f} s", BEFORE["table"]))
+    return out
+
+
+def spin() -> None:
+    """Load the machine as a user's process would: fastest paths in a loop, BLAS threads as they come."""
+    scene = default_scene()
+    planner = Planner(scene)
+    queries = random_queries(scene, 50, seed=99)
+    while True:
+        for start, goal, heading in queries:
+            try:
+                planner.fastest(start, goal, heading)
+            except PlanningError:
+                pass
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--queries", type=int, default=200, help="seeded random fastest-path queries")
     ap.add_argument("--spacing", type=float, default=4.0, help="distance-field grid spacing")
     ap.add_argument("--scaling-only", action="store_true", help="only the build and query by obstacle count")
+    ap.add_argument("--spin", action="store_true", help=argparse.SUPPRESS)  # the loading process
     args = ap.parse_args()
+    if args.spin:
+        spin()
+        return
     if args.scaling_only:
         scaling()
         return
@@ -93,40 +145,28 @@ def main() -> None:
     row("start-heading query", f"{t * 1e3:.2f} ms ({p.length:.2f})")
     t, p = timed(lambda: planner.tour([o, a, b, c, o]), 3)
     row("smooth tour O-A-B-C-O", f"{t:.3f} s ({p.length:.2f})")
-    for name, goal in (("O-A", a), ("O-B", b), ("O-C", c)):
-        t, p = timed(lambda: planner.fastest(o, goal), 3)
-        row(f"fastest {name}", f"{t * 1e3:.1f} ms ({p.duration(scene.max_speed):.4f} s)", BEFORE[f"fastest {name}"])
-    t, p = timed(lambda: planner.fastest_tour([o, a, b, c, o]), 3)
-    row("fastest tour O-A-B-C-O", f"{t:.3f} s ({p.duration(scene.max_speed):.4f} s)", BEFORE["fastest tour"])
 
+    # The optimiser's rows twice: as the machine is, then with a second process loading it (a user's
+    # training, say). The planner pins its BLAS to one thread itself; the loader does not.
     queries = random_queries(scene, args.queries)
-    times, errors = {False: [], True: []}, 0
-    for start, goal, heading in queries:
-        t0 = time.perf_counter()
-        try:
-            planner.fastest(start, goal, heading)
-        except PlanningError:
-            errors += 1  # no legal path leaves that heading (facing a wall or a margin up close)
-        times[heading is not None].append(time.perf_counter() - t0)
-    every = np.array(times[False] + times[True]) * 1e3
-    row(f"fastest, {len(queries)} random queries", f"median {np.median(every):.1f} ms", BEFORE["random median"])
-    row("", f"p90 {np.percentile(every, 90):.1f} ms")
-    row("", f"worst {every.max():.1f} ms", BEFORE["random max"])
-    for with_heading in (False, True):
-        ms = np.array(times[with_heading]) * 1e3
-        row(f"  {'with' if with_heading else 'without'} a start heading", f"median {np.median(ms):.1f}, worst {ms.max():.1f} ms")
-    row("  no legal path (PlanningError)", f"{errors} of {len(queries)}", BEFORE["random errors"] + " raised a crash")
-
-    env = {**os.environ, "SWEEPER_ENV_CACHE": ""}
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "sweeper_env.planner"], check=True, capture_output=True, env=env)
-    row("README table, cold process", f"{time.perf_counter() - t0:.2f} s", BEFORE["table"])
+    quiet = optimiser_rows(planner, scene, queries)
+    loader = subprocess.Popen([sys.executable, __file__, "--spin"], stdout=subprocess.DEVNULL)
+    try:
+        time.sleep(2.0)  # its imports and planner build first
+        loaded = optimiser_rows(planner, scene, queries)
+    finally:
+        loader.kill()
+        loader.wait()
+    print(f"\n{'':<34} {'as the machine is':>26}   {'with a second process loading it':>34}   before (5043b48)")
+    for (name, value, before), (_, busy, _) in zip(quiet, loaded):
+        print(f"{name:<34} {value:>26}   {busy:>34}   {before}")
 
     t, exact = timed(lambda: planner.goal_distances(c))
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 800, (20000, 2))
     pts = pts[scene.clearance_at(pts) >= scene.clearance][:5000]
     t_exact, ref = timed(lambda: exact(pts))
+    print()
     row("exact distance-to-go", f"{t_exact / len(pts) * 1e6:.2f} us/point")
     t, field = timed(lambda: planner.distance_field(c, spacing=args.spacing), 20)
     row(f"potential for a new goal (h={args.spacing:g})", f"{t * 1e3:.2f} ms")

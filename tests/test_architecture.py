@@ -286,16 +286,16 @@ def options_table(text: str) -> list[tuple[str, str]]:
     return [(name, default) for name, default in rows]
 
 
-def test_readme_options_table_is_the_docstrings():
+def test_the_docs_options_table_is_the_docstrings():
     from sweeper_env.env import SweeperEnv
 
     doc = inspect.getdoc(SweeperEnv)
     section = doc[doc.index("## Arguments"):doc.index("## Action Space")]
     doc_rows = [line.strip() for line in section.splitlines() if line.strip().startswith("| `")]
-    readme = (ROOT / "README.md").read_text()
-    readme_rows = [line.strip() for line in readme.splitlines() if line.strip().startswith("| `") and line.count("|") == 4]
+    page = (ROOT / "docs" / "environment.md").read_text()
+    page_rows = [line.strip() for line in page.splitlines() if line.strip().startswith("| `") and line.count("|") == 4]
     for row in doc_rows:
-        assert row in readme_rows, f"README options table lacks or differs on: {row}"
+        assert row in page_rows, f"docs/environment.md's options table lacks or differs on: {row}"
     names = [n for n, _ in options_table(section)]
     params = list(inspect.signature(SweeperEnv.__init__).parameters)[1:]
     assert names == params, "the Arguments section must list every keyword, in order"

@@ -65,7 +65,7 @@ def test_task_overrides_the_models_stored_task(tmp_path):
         best = planner.fastest(planner.scene.point("O"), planner.scene.point("A")).duration(5.0)
         assert episode["optimal_time"] == pytest.approx(best, rel=1e-3)
     else:
-        assert math.isnan(episode["optimal_time"])  # a failure has no optimum to report
+        assert episode["optimal_time"] is None  # a failure has no optimum to report (null in the JSON)
 
 
 @pytest.mark.parametrize("k,n", [(0, 10), (3, 10), (10, 10), (97, 200), (1, 1)])

@@ -90,10 +90,13 @@ def test_next_step_autoreset():
     venv.reset(seed=0)
     stand = np.array([[-1.0, 0.0], [1.0, 1.0]])  # env 1 rolls over at once; env 0 stands still
     _, rew, term, _, info = venv.step(stand)
-    assert term.tolist() == [False, True] and info["cause"][1] == "rollover" and info["_cause"].tolist() == [False, True]
+    # every key for every sub-env at every step (the single env's schema): a running episode's cause is ""
+    assert term.tolist() == [False, True] and info["cause"].tolist() == ["", "rollover"] and info["_cause"].all()
+    assert info["is_success"].tolist() == [False, False] and info["time_ratio"].tolist() == [-1.0, -1.0]
     obs, rew, term, trunc, info = venv.step(stand)
-    assert rew[1] == 0.0 and not term[1] and not trunc[1]  # the reset step
-    assert info["_start"].tolist() == [False, True] and np.allclose(info["start"][1], (0, 0))
+    assert rew[1] == 0.0 and not term[1] and not trunc[1]  # the reset step: its info is the reset info
+    assert info["_start"].all() and np.allclose(info["start"][1], (0, 0)) and info["cause"][1] == ""
+    assert info["elapsed_time"][1] == 0.0 and info["elapsed_time"][0] == pytest.approx(1.0)
     assert np.allclose(obs[1][:2], [-1, -1])  # back at O
 
 
@@ -106,6 +109,7 @@ def test_same_step_autoreset_reports_final_obs_and_info():
     assert term.tolist() == [False, True]
     assert info["_final_obs"].tolist() == [False, True] and info["final_obs"][0] is None
     assert info["final_info"]["cause"][1] == "rollover" and info["final_info"]["_cause"].tolist() == [False, True]
+    assert info["cause"][1] == "" and info["elapsed_time"][1] == 0.0  # the step's info is the new episode's
     assert not np.allclose(info["final_obs"][1], obs[1])  # the final obs is the old episode's
     assert np.allclose(obs[1][:2], [-1, -1])  # the returned one is the new episode's start
     assert rew[1] < -100  # the penalty is in the terminal step's reward

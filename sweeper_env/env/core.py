@@ -25,7 +25,7 @@ from sweeper_env import kernels
 from sweeper_env.env import rules
 from sweeper_env.kernels import step as ks
 from sweeper_env.env.config import EnvConfig
-from sweeper_env.env.episode import Episode, RobotState, episode_summary
+from sweeper_env.env.episode import NO_VALUE, Episode, RobotState, episode_summary
 from sweeper_env.env.potentials import PotentialRows
 from sweeper_env.env.sampler import Drawn, EpisodeSampler
 from sweeper_env.world import World
@@ -33,6 +33,12 @@ from sweeper_env.world import World
 #: Why an episode ended, by code (0: it goes on).
 CAUSES = (None, "goal", "collision", "rollover", "out_of_bounds", "time_limit")
 GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = range(len(CAUSES))
+#: Every info's keys, in order, at every step and reset (``reward_terms`` is a dict of the terms; the goal
+#: layout adds ``penalty``). Figures that do not exist yet are :data:`~sweeper_env.env.episode.NO_VALUE`, and
+#: ``cause`` is "" while the episode goes on.
+INFO_KEYS = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage",
+             "is_success", "reward_terms", "start", "start_heading", "goal", "start_distance", "cause", "path_length",
+             "path_time", "min_clearance", "total_cost", "optimal_length", "optimal_time", "length_ratio", "time_ratio")
 #: The core's names for rows of its packed state.
 _ROW_NAMES = ("x", "y", "heading", "speed", "curvature", "time", "distance", "cost", "here", "min_clearance", "potential",
               "time_limit", "penalty", "stage", "steps")
@@ -110,6 +116,9 @@ class SweeperCore:
         self._name_rows()
         self.targets = np.zeros((n, t, 2))
         self.n_targets = np.full(n, t, np.int64)
+        # each episode's start, start heading, goal and start distance, for the infos
+        self.start_xy, self.goal_xy = np.zeros((n, 2)), np.zeros((n, 2))
+        self.start_heading, self.start_distance = np.zeros(n), np.zeros(n)
         self.aimed = np.zeros((n, 2))
         self.episodes: list[Episode | None] = [None] * n
         self.rows = PotentialRows(self.sampler.departures, n, t, route=config.route_hint)
@@ -163,6 +172,8 @@ class SweeperCore:
         self.stage[i] = self.steps[i] = 0
         self.targets[i] = np.asarray(ep.targets)
         self.time_limit[i], self.penalty[i] = ep.time_limit, ep.penalty
+        self.start_xy[i], self.goal_xy[i] = ep.start, ep.goal
+        self.start_heading[i], self.start_distance[i] = ep.heading, ep.start_distance
         self.rows.hold(i, ep.distance_to_go)
         self.here[i] = self.min_clearance[i] = here
         self.potential[i] = ep.start_distance
@@ -173,6 +184,35 @@ class SweeperCore:
                           float(self.curvature[i]), int(self.stage[i]), float(self.time[i]), float(self.distance[i]),
                           float(self.cost[i]), int(self.steps[i]), float(self.here[i]), float(self.min_clearance[i]),
                           False)
+
+    # -- infos: the same keys, with the same types, at every step and reset -------------------------------
+
+    def infos(self, s: Step | None, robots=None) -> dict:
+        """The info of every robot (or of ``robots``) as arrays, by :data:`INFO_KEYS`: the step's figures
+        (``s``), or a reset's (``s`` None); an episode's end overwrites the summary keys (:meth:`summary`)."""
+        rows = slice(None) if robots is None else np.asarray(robots, int)
+        n = self.n if robots is None else len(rows)
+        zeros, never = np.zeros(n), np.full(n, NO_VALUE)
+        out = {
+            "elapsed_time": self.time[rows].copy(), "distance": self.distance[rows].copy(),
+            "clearance": self.here[rows].copy(),
+            "speed": s.speed[rows] if s is not None else zeros.copy(),
+            "speed_limit": s.limit[rows] if s is not None else np.full(n, self.v0),
+            "speed_limited": s.limited[rows] if s is not None else np.zeros(n, bool),
+            "cost": s.cost[rows] if s is not None else zeros.copy(), "stage": self.stage[rows].copy(),
+            "is_success": np.zeros(n, bool),
+            "reward_terms": ({k: v[rows] for k, v in s.terms.items()} if s is not None
+                             else {t.name: zeros.copy() for t in REWARD_TERMS}),
+            "start": self.start_xy[rows].copy(), "start_heading": self.start_heading[rows].copy(),
+            "goal": self.goal_xy[rows].copy(), "start_distance": self.start_distance[rows].copy(),
+            "cause": np.full(n, "", dtype=object), "path_length": self.distance[rows].copy(),
+            "path_time": self.time[rows].copy(), "min_clearance": self.min_clearance[rows].copy(),
+            "total_cost": self.cost[rows].copy(), "optimal_length": never.copy(), "optimal_time": never.copy(),
+            "length_ratio": never.copy(), "time_ratio": never,
+        }
+        if self.config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
+            out["penalty"] = self.penalty[rows].copy()
+        return out
 
     def summary(self, i: int, cause: str) -> dict:
         """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""

@@ -142,12 +142,18 @@ class Motion:
         return float(self.collision) + float(self.command.rollover) + float(self.out_of_bounds)
 
 
+#: What a figure that does not exist is reported as, in every info (never NaN, which batching libraries
+#: refuse): the optimum and the ratios of an episode that has not succeeded (yet, or at all).
+NO_VALUE = -1.0
+
+
 def episode_summary(state: RobotState, episode: Episode, cause: str, optimal_time: str = "fastest") -> dict:
     """The end-of-episode figures. A successful episode is judged against the optimum for its start,
-    heading and goal (computed then: ~15 ms); a failed one reports NaN there (``env.unwrapped.optimum``
-    gives it on demand)."""
+    heading and goal (computed beside it, :mod:`sweeper_env.env.yardstick`); a failed one reports
+    :data:`NO_VALUE` there (``env.unwrapped.optimum`` gives it on demand), and so does a success from a
+    heading the planner finds no path from."""
     success = cause == "goal"
-    best_length = best_time = math.nan
+    best_length = best_time = NO_VALUE
     if not success:
         episode.withdraw()
     else:
@@ -155,11 +161,12 @@ def episode_summary(state: RobotState, episode: Episode, cause: str, optimal_tim
             best_length = episode.shortest.length
             best_time = episode.optimum["time"] if optimal_time == "fastest" else episode.shortest.duration(episode.scene.max_speed)
         except PlanningError:
-            pass  # a drawn heading the planner finds no path from (1 in 1,000): no yardstick
+            best_length = best_time = NO_VALUE  # a heading the planner finds no path from: no yardstick
+    known = best_time != NO_VALUE
     return {
         "is_success": success, "cause": cause, "path_length": state.distance, "path_time": state.time,
         "start_distance": episode.start_distance, "optimal_length": best_length, "optimal_time": best_time,
-        "length_ratio": state.distance / best_length if success else math.nan,
-        "time_ratio": state.time / best_time if success else math.nan,
+        "length_ratio": state.distance / best_length if known else NO_VALUE,
+        "time_ratio": state.time / best_time if known else NO_VALUE,
         "min_clearance": state.min_clearance, "total_cost": state.cost,
     }

@@ -203,6 +203,9 @@ def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
     return payload
 
 
+_fastest_cached.cache_clear = _memory.clear  # as functools' caches have it (tests start from an empty one)
+
+
 def known(scene: Scene, points, heading: float | None) -> bool:
     """Whether this process already holds the fastest path of the query (no optimisation to wait for)."""
     return (scene, *rounded(points, heading)) in _memory

@@ -72,7 +72,7 @@ class EpisodeSampler:
             heading, source = self._heading_within(rng, points, heading_interval(heading),
                                                    redraw_start=self.task.random and start is None, goal=goal), "random"
         elif heading == "random":
-            heading, source = self._random_heading(rng, points[0]), "random"
+            heading, source = self._random_heading(rng, points[0], points[1]), "random"
         elif heading is None:
             heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
         else:
@@ -132,28 +132,46 @@ class EpisodeSampler:
         tries = DRAW_BLOCK if redraw_start else 1
         for attempt in range(tries):
             try:
-                return self._random_heading(rng, points[0], interval)
+                return self._random_heading(rng, points[0], points[1], interval)
             except SceneError:
                 if attempt == tries - 1:
                     raise
                 points[:] = self._random_points(rng, None, goal)
 
-    def _random_heading(self, rng, start: np.ndarray, interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
-        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal.
+    def _random_heading(self, rng, start: np.ndarray, target: np.ndarray,
+                        interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
+        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal
+        and from which the planner finds a legal path to ``target`` (the first target): every drawn
+        episode can be won, and has its yardstick.
 
-        A full path check would cost a shortest-path query per draw (2 ms); this one costs a swept-disc
-        query, and on the CUMCM scene 1 heading in 1,000 that pass it has no legal path (the episode then
-        reports no optimum).
+        The swept-disc check of the first 10 units is cheap and rejects most bad headings; the path check
+        (a shortest-path query from the pose, 2 ms) settles the rest, about 1 in 1,000 on the CUMCM scene.
+        It is needed only where neither turning circle is legal whole: where one is, the robot can turn on it
+        to any heading, and the planner always finds a path (``tests/test_reliability.py`` checks this on
+        thousands of draws near obstacles and walls).
         """
         limit = self.config.clearance_limit
+        r = self.scene.min_turn_radius
+        x0, y0, x1, y1 = self.scene.bounds
         for _ in range(MAX_DRAWS):
             h = math.remainder(float(rng.uniform(*interval)), 2 * math.pi)
-            end = start + self.scene.min_turn_radius * np.array([math.cos(h), math.sin(h)])
-            if self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= limit:
-                return h
+            u = np.array([math.cos(h), math.sin(h)])
+            end = start + r * u
+            if not (self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= limit):
+                continue
+            # the turning circles' centres: a circle is legal whole where its centre is a radius clear of that
+            centres = start + r * np.array([[-u[1], u[0]], [u[1], -u[0]]])
+            walls = np.minimum(np.minimum(centres[:, 0] - x0, x1 - centres[:, 0]), np.minimum(centres[:, 1] - y0, y1 - centres[:, 1]))
+            whole = (self.world.clearances(centres) >= self.scene.clearance + r) & (walls >= r)
+            if not whole.any():
+                try:
+                    self.planner.shortest(start, target, h)
+                except PlanningError:
+                    continue  # facing a wall or a margin up close: both turning circles are cut
+            return h
         within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
-        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line "
-                         f"({MAX_DRAWS} draws)")
+        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line and "
+                         f"a legal path ({MAX_DRAWS} draws)")
 
 
 def _point_key(points) -> tuple:

@@ -109,9 +109,29 @@ class SweeperEnv(gym.Env):
     Truncated after ``time_limit_factor * d0 / 5`` plus a U-turn's time, d0 being the shortest heading-free
     distance from the start. Stepping an ended episode raises ``RuntimeError``: call ``reset()``.
 
+    ## Info
+
+    The same keys, with the same types, at every step and at reset (``sweeper_env.env.core.INFO_KEYS``), so
+    that batching libraries (Gymnasium's vector envs, Tianshou, TorchRL) can stack them:
+
+    | key | meaning |
+    |---|---|
+    | `elapsed_time`, `distance`, `clearance` | seconds and units so far; distance to the nearest obstacle now |
+    | `speed`, `speed_limit`, `speed_limited`, `cost` | this step's speed, its rollover limit, whether the limiter clamped it, rules broken (0-3) |
+    | `stage`, `is_success` | targets reached so far; whether the episode ended at the goal |
+    | `reward_terms` | this step's named reward terms (a dict; zeros at reset) |
+    | `start`, `start_heading`, `goal`, `start_distance` | the episode's start, heading, goal and shortest heading-free distance |
+    | `cause` | `""` while the episode goes on, then `goal`, `collision`, `rollover`, `out_of_bounds` or `time_limit` |
+    | `path_length`, `path_time`, `min_clearance`, `total_cost` | the episode's figures so far (its summary at the end) |
+    | `optimal_length`, `optimal_time`, `length_ratio`, `time_ratio` | against the exact optimum for the episode's start, heading and goal: at a success; `-1.0` before and for a failure |
+
+    The goal layout adds `penalty`. Nothing is NaN.
+
     ## Version History
 
-    * v0: initial release.
+    * v0: initial release. Since sweeper-env 0.2: every info key at every step (`-1.0` where a figure does not
+      exist yet, where it was NaN or absent), and the registered ids set no step cap (every episode ends at
+      its own time limit, whatever the control period).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -235,8 +255,7 @@ class SweeperEnv(gym.Env):
         self._episode, self._done = ep, False
         x, y = float(ep.start[0]), float(ep.start[1])
         self._trail = [(x, y)]
-        info = {"elapsed_time": 0.0, "distance": 0.0, "clearance": float(self.core.here[0]), "cost": 0.0,
-                "start": (x, y), "start_heading": ep.heading, "goal": tuple(ep.goal), "start_distance": ep.start_distance}
+        info = row_info(self.core.infos(None), 0)
         if self.render_mode == "human":
             self.render()
         return self.observation.row(self.observation.observe(self.core)), info
@@ -259,10 +278,7 @@ class SweeperEnv(gym.Env):
         self._done = terminated or truncated
         c = self.core
         self._trail.append((float(c.x[0]), float(c.y[0])))
-        info = {"elapsed_time": float(c.time[0]), "distance": float(c.distance[0]), "clearance": float(c.here[0]),
-                "speed": float(s.speed[0]), "speed_limit": float(s.limit[0]), "speed_limited": bool(s.limited[0]),
-                "cost": float(s.cost[0]), "reward_terms": {k: float(v[0]) for k, v in s.terms.items()},
-                "stage": int(c.stage[0]), "is_success": False}
+        info = row_info(c.infos(s), 0)
         cause = CAUSES[int(s.cause[0])]
         if cause is not None:
             info.update(c.summary(0, cause))
@@ -270,7 +286,6 @@ class SweeperEnv(gym.Env):
             self.render()
         obs = self.observation.row(self.observation.observe(c))
         if self.observation.layout == "goal":  # the sparse reward HER recomputes: (achieved next, desired now)
-            info["penalty"] = self._episode.penalty
             centre, half = c.rows.goal_scale
             desired = (s.aimed[0] - centre) / half
             return obs, float(self.goal_reward(obs["achieved_goal"], desired, info)), terminated, truncated, info
@@ -310,6 +325,19 @@ CONFIG_VIEWS = {"dt": "dt", "v0": "v0", "k_max": "k_max", "n_rays": "n_rays", "l
                 "clearance_limit": "clearance_limit", "max_episode_steps": "step_cap"}
 for _name, _field in CONFIG_VIEWS.items():
     setattr(SweeperEnv, _name, property(lambda self, f=_field: getattr(self.config, f), doc=f"The config's ``{_field}``."))
+
+
+def row_info(batched: dict, i: int) -> dict:
+    """Robot ``i``'s info out of the core's batched one, as Python values (arrays for points)."""
+    out = {}
+    for key, value in batched.items():
+        if isinstance(value, dict):
+            out[key] = {k: float(v[i]) for k, v in value.items()}
+        elif value.ndim > 1:
+            out[key] = value[i].copy()
+        else:
+            out[key] = value[i].item() if value.dtype != object else value[i]
+    return out
 
 
 def observation_of(config: EnvConfig) -> Observation:

@@ -21,8 +21,6 @@ from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import CAUSES, SweeperCore
 from sweeper_env.env.sweeper import observation_of
 
-#: Per-step info entries, as arrays over the sub-envs.
-STEP_INFO = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage")
 
 
 class SweeperVectorEnv(VectorEnv):
@@ -34,12 +32,13 @@ class SweeperVectorEnv(VectorEnv):
     Stable-Baselines3's adapter uses).
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any):
-        if kwargs.get("render_mode") is not None:
-            raise ValueError("SweeperVectorEnv does not render; render a SweeperEnv instead")
-        kwargs.pop("render_mode", None)
+        render_mode = kwargs.pop("render_mode", None)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"SweeperVectorEnv renders render_mode='rgb_array' (a frame per sub-env), got {render_mode!r}")
+        self.render_mode = render_mode
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
@@ -57,6 +56,8 @@ class SweeperVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs  # one per sub-env, as a SweeperEnv's
         self._autoreset = np.zeros(self.num_envs, bool)
+        self._trails: list[list] | None = [[] for _ in range(self.num_envs)] if render_mode else None
+        self._renderer = None
 
     @property
     def episodes(self) -> list:
@@ -75,7 +76,7 @@ class SweeperVectorEnv(VectorEnv):
         rows = np.arange(n) if mask is None else np.flatnonzero(np.asarray(mask, bool))
         self._start(rows, [seeds[i] for i in rows], options)
         self._autoreset[rows] = False
-        return self.observation.observe(self.core), _masked({int(i): self._reset_info(int(i)) for i in rows}, n)
+        return self.observation.observe(self.core), _with_masks(self.core.infos(None, rows), rows, n)
 
     def _rng(self, i: int, seed: int | None) -> np.random.Generator:
         """Sub-env ``i``'s generator, seeded as ``gym.Env.reset(seed=...)`` seeds a single env's."""
@@ -88,13 +89,31 @@ class SweeperVectorEnv(VectorEnv):
         if rows:
             seeds = seeds or [None] * len(rows)
             self.core.start(rows, [self.core.sampler.draw(self._rng(i, s), options) for i, s in zip(rows, seeds)])
+            if self._trails is not None:
+                for i in rows:
+                    self._trails[i] = [(float(self.core.x[i]), float(self.core.y[i]))]
 
-    def _reset_info(self, i: int) -> dict:
-        """What :meth:`SweeperEnv.reset` returns as info, for sub-env ``i``."""
-        ep = self.core.episodes[i]
-        return {"elapsed_time": 0.0, "distance": 0.0, "clearance": float(self.core.here[i]), "cost": 0.0,
-                "start": np.asarray(ep.start, float), "start_heading": ep.heading, "goal": np.asarray(ep.goal, float),
-                "start_distance": ep.start_distance}
+    # -- rendering ------------------------------------------------------------------------------------
+
+    def render(self):
+        """With ``render_mode="rgb_array"``: one frame (600 x 600 x 3) per sub-env, as Gymnasium's vector envs
+        give them (its vector ``RecordVideo`` tiles them)."""
+        if self.render_mode is None:
+            from gymnasium import logger
+
+            logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from sweeper_env.env.render import Renderer  # pygame only when rendering
+
+            self._renderer = Renderer(self.scene, "rgb_array", self.metadata["render_fps"])
+        ranges = self.core.lidar_ranges()
+        return tuple(self._renderer.draw(_SubEnv(self, i, ranges[i])) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # -- step ------------------------------------------------------------------------------------------
 
@@ -114,63 +133,99 @@ class SweeperVectorEnv(VectorEnv):
             achieved, _ = core.goal_pair()
             centre, half = core.rows.goal_scale
             rewards = np.where(live, core.goal_reward(achieved, (s.aimed - centre) / half, s.cost, core.penalty), 0.0)
-        infos = {"elapsed_time": core.time.copy(), "distance": core.distance.copy(), "clearance": core.here.copy(),
-                 "speed": s.speed, "speed_limit": s.limit, "speed_limited": s.limited, "cost": s.cost,
-                 "stage": core.stage.copy(), "reward_terms": s.terms}
-        for key in STEP_INFO + ("reward_terms",):
-            infos[f"_{key}"] = live.copy()
         terminated, truncated = s.terminated, s.truncated
         done = terminated | truncated
-        summaries = {int(i): core.summary(int(i), CAUSES[int(s.cause[i])]) for i in np.flatnonzero(done)}
+        infos = core.infos(s)  # every key for every sub-env: the schema of SweeperEnv's info
+        for i in np.flatnonzero(done):  # an episode's end: its summary
+            for key, value in core.summary(int(i), CAUSES[int(s.cause[i])]).items():
+                infos[key][i] = value
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            ended = np.flatnonzero(done)
             final_obs = self.observation.observe(core)
-            infos["final_obs"] = np.array([None] * n, dtype=object)
-            infos["_final_obs"] = done.copy()
-            for i in np.flatnonzero(done):
+            infos["final_obs"] = np.full(n, None, dtype=object)
+            for i in ended:
                 infos["final_obs"][i] = self.observation.row(final_obs, int(i))
-            infos["final_info"] = _masked(summaries, n)
-            infos["_final_info"] = done.copy()
-            self._start(np.flatnonzero(done))
-        else:
-            _merge(infos, _masked(summaries, n))
-        self._start(np.flatnonzero(resetting))
-        resets = {int(i): self._reset_info(int(i)) for i in np.flatnonzero(resetting)}
-        if resets:  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
-            _merge(infos, _masked(resets, n))
+            infos["final_info"] = _with_masks(_take(infos, ended), ended, n)
+            infos["_final_obs"] = infos["_final_info"] = done.copy()
+            self._start(ended)  # as Gymnasium's vector envs do: the step's info is then the new episode's reset info
+            _put(infos, core.infos(None, ended), ended)
+        if self._trails is not None:
+            for i in np.flatnonzero(live):
+                self._trails[i].append((float(core.x[i]), float(core.y[i])))
+        restart = np.flatnonzero(resetting)
+        self._start(restart)
+        if len(restart):  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
+            _put(infos, core.infos(None, restart), restart)
+        infos = _with_masks(infos, np.arange(n), n)
         self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         return self.observation.observe(core), rewards, terminated, truncated, infos
 
 
-def _masked(rows: dict[int, dict], n: int) -> dict:
-    """Per-env dicts {i: {key: value}} as Gymnasium's vector info: {key: array, "_key": mask}."""
+class _SubEnv:
+    """Sub-env ``i`` through the views the renderer reads of a SweeperEnv (episode, pose, trail, lidar)."""
+
+    def __init__(self, venv: SweeperVectorEnv, i: int, ranges: np.ndarray):
+        self.venv, self.i, self._ranges = venv, i, ranges
+
+    @property
+    def episode(self):
+        return self.venv.core.episodes[self.i]
+
+    @property
+    def pose(self):
+        c = self.venv.core
+        return float(c.x[self.i]), float(c.y[self.i]), float(c.heading[self.i])
+
+    @property
+    def trail(self):
+        return self.venv._trails[self.i]
+
+    @property
+    def lidar_geometry(self):
+        from sweeper_env.world import ray_offsets
+
+        cfg = self.venv.config
+        return ray_offsets(cfg.n_rays, cfg.lidar_fov), cfg.lidar_range
+
+    def lidar_ranges(self):
+        return self._ranges
+
+
+def _take(infos: dict, rows: np.ndarray) -> dict:
+    """The entries of sub-envs ``rows`` of batched ``infos`` (nested dicts too; masks and final_* left out)."""
+    return {k: (_take(v, rows) if isinstance(v, dict) else v[rows]) for k, v in infos.items()
+            if not k.startswith("_") and not k.startswith("final_")}
+
+
+def _put(infos: dict, values: dict, rows: np.ndarray) -> None:
+    """Write batched ``values`` of sub-envs ``rows`` into ``infos`` (nested dicts too)."""
+    for key, value in values.items():
+        if isinstance(value, dict):
+            _put(infos[key], value, rows)
+        else:
+            infos[key][rows] = value
+
+
+def _with_masks(values: dict, rows, n: int) -> dict:
+    """Batched infos of sub-envs ``rows`` as Gymnasium's vector info over ``n`` sub-envs: {key: array, "_key":
+    mask}, nested dicts likewise; entries of other sub-envs are padded as Gymnasium's sync vector env pads
+    them (zeros, or None for objects)."""
+    rows = np.asarray(rows, int)
     out: dict = {}
-    for i, info in rows.items():
-        for key, value in info.items():
-            if key not in out:
-                out[key] = _array_for(value, n)
-                out[f"_{key}"] = np.zeros(n, bool)
-            out[key][i] = value
-            out[f"_{key}"][i] = True
-    return out
-
-
-def _merge(infos: dict, extra: dict) -> None:
-    """Add batched ``extra`` into batched ``infos``: where both have a key, only ``extra``'s masked entries."""
-    for key, value in extra.items():
-        if key.startswith("_") or key not in infos:
-            infos[key] = value
+    for key, value in values.items():
+        if key.startswith("_"):
+            out[key] = value
             continue
-        mask = extra[f"_{key}"]
-        if infos[key].dtype != value.dtype:
-            infos[key] = infos[key].astype(object)
-        infos[key][mask] = value[mask]
-        infos[f"_{key}"] = infos[f"_{key}"] | mask
-    for key in extra:
-        if key.startswith("_") and key[1:] not in infos:
-            infos[key] = extra[key]
-
-
-def _array_for(value, n: int) -> np.ndarray:
-    if isinstance(value, np.ndarray):
-        return np.zeros((n, *value.shape), value.dtype)
-    return np.zeros(n, dtype=object if isinstance(value, str) else type(value))
+        if isinstance(value, dict):
+            out[key] = _with_masks(value, rows, n)
+        elif len(rows) == n and len(value) == n:
+            out[key] = value
+        else:
+            full = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
+            full[rows] = value
+            out[key] = full
+        if f"_{key}" not in values:
+            mask = np.zeros(n, bool)
+            mask[rows] = True
+            out[f"_{key}"] = mask
+    return out

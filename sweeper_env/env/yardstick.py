@@ -16,6 +16,7 @@ sub-processes of Gymnasium's ``AsyncVectorEnv`` and Stable-Baselines3's ``Subpro
 
 from __future__ import annotations
 
+import math
 import os
 import pickle
 import struct
@@ -230,4 +231,7 @@ def serve(stdin=None, stdout=None) -> None:
 
 
 if __name__ == "__main__":
+    from sweeper_env.env import optimum
+
+    optimum.NOTICE_S = math.inf  # the worker is in the background: no "still optimising" lines from it
     serve()
