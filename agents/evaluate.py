@@ -22,6 +22,7 @@ from .base import Agent
 from .registry import AGENTS, make_agent
 from .rollout import rollout
 from sweeper_env.env.episode import NO_VALUE
+from sweeper_env.files import PICTURE_SUFFIXES, output_file
 from sweeper_env.planner import PlanningError
 from sweeper_env.tasks import TASKS
 
@@ -39,6 +40,30 @@ def run_config(model: FilePath) -> dict:
             return dict(json.loads(cfg.read_text()))
     zoo = sorted(model.parent.glob("*/args.yml"))
     return zoo_config(zoo[0]) if zoo else {}
+
+
+#: The policy classes' modules by Stable-Baselines3 algorithm (what a model zip's data names).
+_POLICY_MODULES = {"ppo": "stable_baselines3.common.policies", "sac": "stable_baselines3.sac.policies",
+                   "td3": "stable_baselines3.td3.policies"}
+
+
+def model_algorithm(model: FilePath, stored: dict | None = None) -> str | None:
+    """The algorithm a model was trained with: its run settings' ``algo``, else read from the zip's data (the
+    policy class it names); None where neither tells."""
+    if stored and stored.get("algo"):
+        return str(stored["algo"])
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(model) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    module = str((data.get("policy_class") or {}).get("__module__", ""))
+    found = [algo for algo, prefix in _POLICY_MODULES.items() if module == prefix]
+    if found == ["ppo"] and "clip_range" not in data:
+        return None  # an actor-critic policy that is not PPO's (A2C's, say): the zip does not say which
+    return found[0] if found else None
 
 
 def zoo_config(args_file: FilePath) -> dict:
@@ -243,12 +268,19 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
+    try:  # the files written at the end, checked before any episode
+        if args.json:
+            output_file(args.json, "--json", (".json",))
+        if args.plot:
+            output_file(args.plot, "--plot", PICTURE_SUFFIXES)
+    except ValueError as exc:
+        ap.error(str(exc))
     queries = None
     if args.queries is not None:
-        from .suites import load
+        from .suites import load, validate
 
         try:
-            queries = load(args.queries)
+            queries = validate(load(args.queries), args.queries)
         except ValueError as exc:
             ap.error(str(exc))
     model, stored = None, {}
@@ -257,6 +289,9 @@ def main(argv=None) -> int:
             model = PRETRAINED / f"{args.task or 'O-A'}.zip"
             if not model.exists():
                 ap.error(f"no pretrained model for {args.task or 'O-A'} in {PRETRAINED}")
+            shipped = model_algorithm(model, run_config(model))
+            if shipped != args.agent:
+                ap.error(f"the shipped model for {args.task or 'O-A'} is a {shipped.upper()} model; use --agent {shipped}")
         elif args.model:
             model = FilePath(args.model)
             if not model.exists():
@@ -267,6 +302,13 @@ def main(argv=None) -> int:
             stored = run_config(model)
         except ValueError as exc:
             ap.error(str(exc))
+        algo = model_algorithm(model, stored)
+        if algo is not None and algo != args.agent:
+            ap.error(f"{model} is a {algo.upper()} model; evaluate it with --agent {algo}")
+        if not stored:
+            print(f"warning: {model} has no run settings beside it (config.json, {model.with_suffix('.json').name} or an "
+                  f"RL Zoo args.yml): it runs on the default env options, which need not be the ones it was trained "
+                  f"with (the speed limiter, the route hint)", file=sys.stderr)
     trained_on = stored.get("env_kwargs", {}).get("task") or stored.get("task")
     task = args.task or ("random" if queries is not None else None) or trained_on or "O-A"
     if queries is not None and task != "random":

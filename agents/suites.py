@@ -72,6 +72,33 @@ def load(path: str | Path) -> list[dict]:
     return data
 
 
+def validate(queries: list[dict], source, scene=None) -> list[dict]:
+    """``queries`` (as :func:`load` returns them) checked before any episode runs: legal start and goal
+    points, a finite heading where given, and a legal path from each start pose; a ValueError naming the
+    file, the entry and the problem otherwise."""
+    import math
+
+    from sweeper_env.scene import default_scene
+
+    scene = scene or default_scene()
+    planner = planner_for(scene)
+    for i, q in enumerate(queries):
+        where = f"query file {source}: entry {i}"
+        try:
+            start = scene.check_point(q["start"], "start")
+            goal = scene.check_point(q["goal"], "goal")
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        heading = q.get("heading")
+        if heading is not None and (isinstance(heading, bool) or not isinstance(heading, (int, float)) or not math.isfinite(heading)):
+            raise ValueError(f"{where}: heading must be a finite number of radians, got {heading!r}")
+        try:
+            planner.shortest(start, goal, heading)
+        except PlanningError as exc:
+            raise ValueError(f"{where}: no legal path ({exc})") from None
+    return queries
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.suites", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=200)

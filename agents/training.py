@@ -149,6 +149,9 @@ def main(argv=None) -> int:
     if args.trained_agent is not None:
         config["trained_agent"] = str(args.trained_agent)
     out = Path(args.out or f"runs/{args.task}-{args.algo}-seed{args.seed}")
+    if out.exists() and not out.is_dir():
+        print(f"error: --out {out} is a file; the run folder must be a folder (or not exist yet)", file=sys.stderr)
+        return 2
     if args.out is None and not args.resume:
         # like the RL Zoo: a default run folder that is taken gets the next free number
         k = 2
@@ -202,15 +205,24 @@ def main(argv=None) -> int:
                   file=sys.stderr)
             return 2
         try:
-            load(args.curve_queries)
+            from .suites import validate
+
+            validate(load(args.curve_queries), args.curve_queries)
         except ValueError as exc:
             print(f"error: --curve-queries: {exc}", file=sys.stderr)
             return 2
-    try:
-        gym.make(env_id, **args.env_kwargs).close()
+    try:  # the options, and that they can start an episode (a heading interval with no legal heading cannot)
+        probe = gym.make(env_id, **args.env_kwargs)
+        probe.reset(seed=args.seed)
+        probe.close()
     except (TypeError, ValueError) as exc:
-        print(f"error: --env-kwargs: {exc}", file=sys.stderr)
+        print(f"error: --env-kwargs: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    for key, low, high in (("gamma", 0.0, 1.0), ("gae_lambda", 0.0, 1.0)):
+        value = algo_kwargs.get(key)
+        if value is not None and not (isinstance(value, (int, float)) and low < value <= high):
+            print(f"error: --hyperparams/{conf_file.name}: {key} must be in ({low:g}, {high:g}], got {value!r}", file=sys.stderr)
+            return 2
     try:
         importlib.import_module("torch.utils.tensorboard")  # what SB3 needs for tensorboard_log
         tb_dir = str(out / "tb")

@@ -16,17 +16,18 @@ ROOT = Path(__file__).resolve().parent.parent
 LAYERS = {
     "spatial": set(),
     "kernels": set(),
+    "files": set(),
     "geometry": {"spatial", "kernels"},
     "scene": {"geometry"},
     "tasks": {"scene"},
     "pieces": {"geometry"},
     "robot": {"scene", "pieces"},
-    "planner": {"spatial", "geometry", "scene", "tasks", "pieces", "robot"},
+    "planner": {"spatial", "geometry", "scene", "tasks", "pieces", "robot", "files"},
     "world": {"spatial", "kernels", "geometry", "scene", "pieces", "robot"},
-    "env": {"spatial", "kernels", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world"},
+    "env": {"spatial", "kernels", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "files"},
     "package": {"tasks"},
-    "agents": {"geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "env", "package"},
-    "train": {"tasks", "env", "agents", "package"},
+    "agents": {"geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "env", "package", "files"},
+    "train": {"tasks", "env", "agents", "package", "files"},
 }
 #: Third-party packages a layer must not import (the planner is pure geometry; the env needs no torch).
 FORBIDDEN = {

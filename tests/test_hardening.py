@@ -1,6 +1,7 @@
 """Regression tests for the second reliability sweep: each case below failed on the main of 2026-12-16."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -47,3 +48,218 @@ def test_an_evaluation_over_those_seeds_writes_its_json(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     data = json.loads(out.read_text())
     assert data["episodes"] == 3 and data["success_rate"] == 1.0 and data["no_yardstick"] == 0
+
+
+# -- bounded work and validated inputs -------------------------------------------------------------------
+
+def test_random_scene_refuses_what_it_cannot_build():
+    from sweeper_env.scene import SceneError, random_scene
+
+    with pytest.raises(SceneError, match="whole number"):
+        random_scene(2.5)  # built 3 obstacles
+    with pytest.raises(SceneError, match="do not fit"):
+        random_scene(4, radius=(140, 141))  # never returned
+
+
+def test_distances_refuse_points_that_are_not_finite_or_outside_the_bounds():
+    planner = planner_for(SweeperEnv().scene)
+    exact = planner.goal_distances((300, 300))
+    with pytest.raises(ValueError, match="not finite"):
+        exact(np.array([[np.nan, 100.0]]))  # was inf
+    with pytest.raises(ValueError, match="outside the bounds"):
+        exact(np.array([[-50.0, 900.0]]))  # was a finite distance
+    field = planner.distance_field((300, 300))
+    with pytest.raises(ValueError, match="outside the bounds"):
+        field.at(-50, 900)
+    with pytest.raises(ValueError, match="not finite"):
+        field(np.array([[100.0, np.inf]]))
+    assert np.isfinite(field.at(0.0, 0.0)) and np.isfinite(exact(np.array([[0.0, 0.0]]))).all()
+
+
+def test_compute_reward_refuses_infos_that_do_not_pair_with_the_goals():
+    env = SweeperEnv(task="random", obs_mode="goal")
+    env.reset(seed=0)
+    a, d = np.zeros((3, 2)), np.ones((3, 2))
+    with pytest.raises(ValueError, match="3 goal pairs but 2 infos"):
+        env.compute_reward(a, d, [{"cost": 1.0, "penalty": 9.0}] * 2)  # dropped the penalty silently
+
+
+def test_a_slow_speed_law_cannot_hang_the_fastest_path_search():
+    """min_turn_radius 3 makes v(3) about 5.6e-4: every route's length / 5 is below the time, and the search
+    ran on (550 s and more); now it stops after MAX_ROUTES routes, says so, and answers legally."""
+    import dataclasses
+
+    from independent import assert_legal
+    from sweeper_env.planner import Planner
+    from sweeper_env.planner.fastest import MAX_ROUTES
+    from sweeper_env.scene import default_scene
+
+    scene = dataclasses.replace(default_scene(), min_turn_radius=3.0)
+    start, goal = np.array([3.775, 209.353]), np.array([262.332, 7.762])
+    with pytest.warns(RuntimeWarning, match=f"stopped after {MAX_ROUTES} routes"):
+        path = Planner(scene).fastest(start, goal, heading_rad=-3.0704)
+    assert_legal(scene, path, start, goal, heading=-3.0704)
+    assert path.duration(scene.max_speed) <= Planner(scene).shortest(start, goal, -3.0704).duration(scene.max_speed)
+
+
+# -- the cache cannot lie ----------------------------------------------------------------------------------
+
+def _entry(tmp_path, monkeypatch):
+    from sweeper_env.env import optimum
+
+    monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    monkeypatch.setattr(optimum, "DISK_MIN_S", 0.0)
+    optimum._fastest_cached.cache_clear()
+    return optimum
+
+
+def test_a_deeply_nested_entry_is_recomputed(tmp_path, monkeypatch):
+    from sweeper_env.env.optimum import CacheWarning
+
+    optimum = _entry(tmp_path, monkeypatch)
+    scene = SweeperEnv().scene
+    best = optimum.fastest(scene, [(0, 0), (300, 300)], None)["time"]
+    (entry,) = tmp_path.glob("fastest-*.json")
+    entry.write_text("[" * 400_000)  # 400 kB, under the size cap: json raised RecursionError
+    optimum._fastest_cached.cache_clear()
+    with pytest.warns(CacheWarning, match="nested too deep"):
+        assert optimum.fastest(scene, [(0, 0), (300, 300)], None)["time"] == best
+
+
+def test_a_legal_but_slower_path_with_a_recomputed_checksum_is_not_served(tmp_path, monkeypatch):
+    """The tour's entry replaced by the smooth (shortest) tour, legal and 22 s slower, with its SHA-256
+    checksum recomputed as the old format had it: it was served as the optimum (568.65 s for 546.43)."""
+    import hashlib
+
+    from sweeper_env.env.optimum import CacheWarning
+
+    optimum = _entry(tmp_path, monkeypatch)
+    scene = SweeperEnv().scene
+    points = [(0, 0), (300, 300), (100, 700), (700, 640), (0, 0)]
+    best = optimum.fastest(scene, points, None)
+    (file,) = tmp_path.glob("fastest-*.json")
+    entry = json.loads(file.read_text())
+    slow = planner_for(scene).tour([np.array(p, float) for p in points])
+    entry["payload"] = {"time": slow.duration(scene.max_speed), "length": slow.length,
+                        "start_heading": slow.start_heading, "pieces": slow.to_dicts()}
+    text = json.dumps([entry["key"], entry["query"], entry["payload"]], sort_keys=True, separators=(",", ":"))
+    entry["checksum"] = hashlib.sha256(text.encode()).hexdigest()
+    file.write_text(json.dumps(entry))
+    optimum._fastest_cached.cache_clear()
+    with pytest.warns(CacheWarning, match="signature"):
+        assert optimum.fastest(scene, points, None)["time"] == pytest.approx(best["time"])
+    assert best["time"] < slow.duration(scene.max_speed) - 20
+
+
+def test_the_code_key_covers_every_module_the_answer_depends_on(monkeypatch):
+    from sweeper_env.env import optimum
+
+    root = Path(sweeper_env.__file__).parent
+    files = {str(f.relative_to(root)) for pattern in optimum.CODE_MODULES for f in root.glob(pattern)}
+    assert {"geometry.py", "pieces.py", "robot.py", "planner/fastest.py", "kernels/__init__.py",
+            "scene/model.py"} <= files
+    before = optimum._code_key()
+    real = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes", lambda self: real(self) + (b"#" if self.name == "pieces.py" else b""))
+    optimum._code_key.cache_clear()
+    try:
+        assert optimum._code_key() != before  # a changed pieces.py serves no stale optimum
+    finally:
+        monkeypatch.undo()
+        optimum._code_key.cache_clear()
+
+
+# -- errors early and by name ------------------------------------------------------------------------------
+
+def run_module(*args, cwd=ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", *args], cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("flag,value,message", [
+    ("--json", "/missing/dir/out.json", "the folder /missing/dir does not exist"),  # failed after every episode
+    ("--plot", "pictures", "give a file name ending in"),  # wrote pictures.png and exited 0
+    ("--json", ".", "is a folder"),
+])
+def test_evaluate_checks_its_output_files_before_any_episode(flag, value, message):
+    done = run_module("agents.evaluate", "--agent", "tracker", "--task", "O-A", "--episodes", "1", flag, value)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_the_planner_cli_checks_its_picture_before_the_table():
+    done = run_module("sweeper_env.planner", "--tasks", "O-A", "--kinds", "shortest", "--plot", "x.txt")
+    assert done.returncode == 2 and "give a file name ending in" in done.stderr and not done.stdout  # no table first
+
+
+@pytest.mark.parametrize("entry,message", [
+    ({"start": [300, 500], "goal": [20, 20]}, "start (300, 500) is"),  # inside an obstacle's margin
+    ({"start": [1, 2, 3], "goal": [20, 20]}, "two finite numbers"),
+    ({"start": [20, 20], "goal": [700, 640], "heading": "north"}, "heading must be a finite number"),
+    ({"start": [20, 20], "goal": [700, 640], "heading": float("nan")}, "heading must be a finite number"),
+    (None, "entry 0 must be"),
+])
+def test_query_files_are_checked_before_any_episode(entry, message, tmp_path):
+    from agents.suites import load, validate
+
+    file = tmp_path / "q.json"
+    file.write_text(json.dumps([entry]).replace("NaN", "NaN"))
+    with pytest.raises(ValueError, match="entry 0"):
+        validate(load(file), file)
+    done = run_module("agents.evaluate", "--agent", "tracker", "--task", "random", "--queries", str(file))
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+def test_a_query_without_a_legal_path_is_refused_by_name(tmp_path):
+    from agents.suites import load, validate
+
+    file = tmp_path / "q.json"
+    file.write_text(json.dumps([{"start": [5.0, 300.0], "heading": math.pi, "goal": [700, 640]}]))  # facing the wall
+    with pytest.raises(ValueError, match="entry 0: no legal path"):
+        validate(load(file), file)
+
+
+def test_suites_are_named_by_their_shipped_name():
+    from agents.suites import load, shipped
+
+    assert "random-200" in shipped() and len(load("random-200")) == 200
+    with pytest.raises(ValueError, match="nor a shipped suite"):
+        load("random-2000")
+
+
+def test_field_spacing_that_cannot_fit_is_refused_by_name():
+    with pytest.raises(ValueError, match="field_spacing 0.001 makes a shaping grid"):
+        SweeperEnv(field_spacing=0.001)  # raised MemoryError (200 TiB)
+
+
+def test_evaluate_reads_the_algorithm_from_the_model():
+    done = run_module("agents.evaluate", "--agent", "td3", "--task", "O-A", "--pretrained", "--episodes", "1")
+    assert done.returncode == 2 and "is a PPO model; use --agent ppo" in done.stderr  # picked the PPO zip, then crashed
+    done = run_module("agents.evaluate", "--agent", "sac", "--model", "agents/pretrained/O-A.zip", "--episodes", "1")
+    assert done.returncode == 2 and "is a PPO model; evaluate it with --agent ppo" in done.stderr  # a raw TypeError
+
+
+def test_a_model_without_its_settings_is_evaluated_with_a_warning(tmp_path):
+    import shutil
+
+    bare = tmp_path / "O-B.zip"
+    shutil.copy(ROOT / "agents" / "pretrained" / "O-B.zip", bare)  # without O-B.json: no speed limiter, silently
+    done = run_module("agents.evaluate", "--agent", "ppo", "--model", str(bare), "--task", "O-B", "--episodes", "1")
+    assert done.returncode == 0 and "has no run settings beside it" in done.stderr
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--env-kwargs", "start_heading:(3.0,3.2)"], "--env-kwargs"),  # made the run folder, then a traceback
+    (["--hyperparams", "gamma:2"], "gamma must be in (0, 1]"),
+])
+def test_train_refuses_settings_that_cannot_run_before_its_run_folder(args, message, tmp_path):
+    done = subprocess.run([sys.executable, str(ROOT / "train.py"), "--out", str(tmp_path / "run"), "--no-progress", *args],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_train_refuses_an_out_that_is_a_file(tmp_path):
+    file = tmp_path / "taken"
+    file.write_text("not a run")
+    done = subprocess.run([sys.executable, str(ROOT / "train.py"), "--out", str(file)], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2 and "is a file" in done.stderr and "Traceback" not in done.stderr

@@ -22,6 +22,8 @@ from sweeper_env.tasks import Task, get_task
 #: Starts and goals of the random task are at least this far apart.
 MIN_RANDOM_SEPARATION = 50.0
 RENDER_MODES = ("human", "rgb_array")
+#: The shaping potential's grid has at most this many points (8-unit spacing on the CUMCM scene: 10,201).
+MAX_FIELD_POINTS = 4_000_000
 OBS_MODES = ("flat", "dict", "goal")
 
 
@@ -98,6 +100,12 @@ class EnvConfig:
         if not isinstance(scene, Scene):
             raise ValueError(f"scene must be a Scene, a scene file path or None, got {type(self.scene).__name__}")
         set_(self, "scene", scene)
+        x0, y0, x1, y1 = scene.bounds
+        points = (math.ceil((x1 - x0) / self.field_spacing) + 1) * (math.ceil((y1 - y0) / self.field_spacing) + 1)
+        if points > MAX_FIELD_POINTS:  # the shaping grid's tables take tens of bytes per point and circle
+            finest = math.sqrt((x1 - x0) * (y1 - y0) / MAX_FIELD_POINTS)
+            raise ValueError(f"field_spacing {self.field_spacing!r} makes a shaping grid of {points:.3g} points on this "
+                             f"scene (at most {MAX_FIELD_POINTS:,}); use a spacing of at least {finest:.2f}")
         for name in ("control_period", "lidar_range", "lidar_fov_deg", "goal_tolerance", "time_limit_factor",
                      "shaping", "near_penalty", "near_margin", "safety_margin", "field_spacing"):
             set_(self, name, float(getattr(self, name)))

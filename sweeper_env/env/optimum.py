@@ -9,7 +9,7 @@ optimisation still running after :data:`NOTICE_S` prints one line (and logs it t
 logger), so a slow first reset is never silent.
 
 It is only a cache: an entry is used only if it is a regular file (never a FIFO or a link), carries its
-key, query and a checksum that match, and holds a legal path through the query's points whose recomputed
+key, query and a signature (an HMAC with the cache folder's own key) that match, and holds a legal path through the query's points whose recomputed
 time and length are the stored ones. Anything else is recomputed and rewritten, with a
 :class:`CacheWarning` naming the file. Entries are written to a temporary file of their own and renamed
 into place, so concurrent writers and readers only ever see whole entries.
@@ -41,7 +41,7 @@ from sweeper_env.planner.path import Path
 from sweeper_env.scene import Scene
 
 #: The layout of an entry; one of another format is recomputed.
-FORMAT = 1
+FORMAT = 2
 #: A tour's entry is about 20 kB; a file larger than this is not a cache entry and is not read.
 MAX_ENTRY_BYTES = 1 << 20
 ENTRY_KEYS = {"format", "key", "query", "checksum", "payload"}
@@ -61,14 +61,21 @@ class _Invalid(Exception):
     """Why an entry on disk cannot be used."""
 
 
-def _code_key() -> str:
-    """Hash of the planner's sources, so that a changed planner never reads an old answer."""
-    import sweeper_env.planner as planner_pkg
+#: The package's modules an optimum depends on (the planner, the geometry and kernels it measures with, the
+#: scene model, the robot's speed law, this cache's own format): a change to any of them is a new code key.
+CODE_MODULES = ("planner/*.py", "kernels/*.py", "scene/*.py", "geometry.py", "pieces.py", "robot.py", "spatial.py",
+                "env/optimum.py")
 
-    folder = FilePath(planner_pkg.__file__).parent
+
+@lru_cache(maxsize=1)
+def _code_key() -> str:
+    """Hash of the sources of :data:`CODE_MODULES`, so that a changed planner never reads an old answer."""
+    import sweeper_env
+
+    root = FilePath(sweeper_env.__file__).parent
     digest = hashlib.sha256()
-    for name in sorted(p.name for p in folder.glob("*.py")):
-        digest.update((folder / name).read_bytes())
+    for file in sorted({f for pattern in CODE_MODULES for f in root.glob(pattern)}):
+        digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes())
     return digest.hexdigest()[:12]
 
 
@@ -85,9 +92,31 @@ def rounded(points, heading):
     return tuple(tuple(round(float(c), 9) for c in p) for p in points), None if heading is None else round(float(heading), 12)
 
 
-def _checksum(key: str, query: dict, payload) -> str:
+def _secret(folder: FilePath) -> bytes:
+    """This cache folder's signing key (32 random bytes in ``.key``, made on first use, readable by its owner
+    only): entries are signed with it, so an entry that anything but this library wrote or edited, whatever
+    checksum it carries, fails its check and is recomputed."""
+    file = folder / ".key"
+    try:
+        return _read_regular(file)
+    except FileNotFoundError:
+        pass
+    folder.mkdir(parents=True, exist_ok=True)
+    key = os.urandom(32)
+    try:
+        fd = os.open(file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        with os.fdopen(fd, "wb") as out:
+            out.write(key)
+        return key
+    except FileExistsError:  # another process made it first: use theirs
+        return _read_regular(file)
+
+
+def _checksum(key: str, query: dict, payload, secret: bytes = b"") -> str:
+    import hmac
+
     text = json.dumps([key, query, payload], sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return hmac.new(secret, text.encode(), hashlib.sha256).hexdigest()
 
 
 def _read_regular(file: FilePath) -> bytes:
@@ -145,11 +174,15 @@ def _load(file: FilePath, key: str, query: dict, scene: Scene) -> dict | None:
             raise _Invalid(f"format {entry['format']!r}, this version writes {FORMAT}")
         if entry["key"] != key or entry["query"] != query:
             raise _Invalid("the entry is another query's")
-        if entry["checksum"] != _checksum(key, query, entry["payload"]):
-            raise _Invalid("the checksum does not match the payload")
+        if entry["checksum"] != _checksum(key, query, entry["payload"], _secret(file.parent)):
+            raise _Invalid("the signature does not match the payload (written or edited by something else)")
         _check_payload(entry["payload"], query, scene)
         return entry["payload"]
     except FileNotFoundError:
+        return None
+    except RecursionError:  # a document nested deeper than the parser goes (no entry is)
+        warnings.warn(f"sweeper_env cache: {file} is unusable (nested too deep to be an entry); recomputing it",
+                      CacheWarning, stacklevel=4)
         return None
     except (_Invalid, OSError, UnicodeDecodeError, ValueError) as exc:  # JSONDecodeError is a ValueError
         warnings.warn(f"sweeper_env cache: {file} is unusable ({exc}); recomputing it", CacheWarning, stacklevel=4)
@@ -162,10 +195,9 @@ _unwritable: set[str] = set()
 
 def _store(file: FilePath, key: str, query: dict, payload: dict) -> None:
     """Write an entry atomically: a temporary file of this writer's own, then a rename over ``file``."""
-    entry = {"format": FORMAT, "key": key, "query": query, "checksum": _checksum(key, query, payload),
-             "payload": payload}
     try:
-        file.parent.mkdir(parents=True, exist_ok=True)
+        entry = {"format": FORMAT, "key": key, "query": query,
+                 "checksum": _checksum(key, query, payload, _secret(file.parent)), "payload": payload}
         fd, tmp = tempfile.mkstemp(dir=file.parent, prefix=f".{file.name}.", suffix=".tmp")
         try:
             with os.fdopen(fd, "w", encoding="utf-8") as out:

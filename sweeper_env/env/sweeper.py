@@ -239,7 +239,10 @@ class SweeperEnv(gym.Env):
         infos = [info] if isinstance(info, dict) else list(info) if info is not None else []
         shape = achieved.shape[:-1]
         cost = penalty = None
-        if infos and len(infos) == int(np.prod(shape)):
+        if infos and len(infos) != int(np.prod(shape)):
+            raise ValueError(f"compute_reward: {int(np.prod(shape))} goal pairs but {len(infos)} infos; give one info "
+                             f"per pair (or a dict for a single pair)")
+        if infos:
             cost = np.array([i.get("cost", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(shape)
             penalty = np.array([i.get("penalty", 0.0) if isinstance(i, dict) else 0.0 for i in infos]).reshape(shape)
         return self.core.goal_reward(achieved, desired_goal, cost, penalty)

@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from sweeper_env.planner.core import Plan, Planner
+from sweeper_env.files import PICTURE_SUFFIXES, output_file
 from sweeper_env.tasks import PAPER_TASKS, task_points
 from sweeper_env.scene import SceneError, default_scene, load_scene
 
@@ -119,6 +120,8 @@ def plot(plans: list[Plan], scene, filename: str) -> None:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if args.plot:  # before any planning: a bad name would otherwise fail after the table
+            output_file(args.plot, "--plot", PICTURE_SUFFIXES)
         scene = load_scene(args.scene) if args.scene else default_scene()
         planner = Planner(scene)
         heading = None if args.heading is None else math.radians(args.heading)

@@ -375,11 +375,18 @@ def turns_from_path(path: Path, graph, heading: float | None = None, waypoints=(
     return [t for _, t in placed]
 
 
+#: Routes the fastest-path search looks at, at most (in order of length). On the CUMCM scene a query has
+#: had at most a handful worth optimising; a scene whose speed law makes turns very slow would make nearly
+#: every route a candidate, and the search would not end in a lifetime.
+MAX_ROUTES = 16
+
+
 def fastest_path(graph, start, goal, heading: float | None = None, arcs_per_turn: int = 3) -> Path | None:
     """The minimum-time legal path from ``start`` (with ``heading`` if given) to ``goal``; None if none.
 
     Routes come in order of their shortest length and each is optimised with single arcs; the search
-    stops once a route's length / v0, a lower bound on any path along it, reaches the best time found.
+    stops once a route's length / v0, a lower bound on any path along it, reaches the best time found, or
+    after :data:`MAX_ROUTES` routes.
     The best routes are then refined with chains of ``arcs_per_turn`` arcs.
     """
     from sweeper_env.planner.graph import GraphQuery, point_terminal, pose_terminal
@@ -390,7 +397,13 @@ def fastest_path(graph, start, goal, heading: float | None = None, arcs_per_turn
     q = GraphQuery(graph, [first], [point_terminal(goal)])
     best, best_time = None, math.inf
     tried: list[RouteOptimiser] = []
-    for length, nodes in q.routes(int(q.start_super[0]), int(q.goal_super[0]), lambda: best_time * v0):
+    for k, (length, nodes) in enumerate(q.routes(int(q.start_super[0]), int(q.goal_super[0]), lambda: best_time * v0)):
+        if k >= MAX_ROUTES:  # bounded work: a slow speed law (v(3) = 5.6e-4) makes nearly every route a candidate
+            import warnings
+
+            warnings.warn(f"fastest path: stopped after {MAX_ROUTES} routes that could still be faster; the answer is "
+                          f"the fastest of those (legal, but not proven the fastest of all)", RuntimeWarning, stacklevel=3)
+            break
         if length >= best_time * v0:
             continue
         route = q.path_of(nodes)

@@ -15,6 +15,17 @@ from sweeper_env import geometry
 from sweeper_env.planner.graph import TOL, DIRECTIONS, TangentGraph, GraphQuery, point_terminal
 
 
+def checked_points(scene, points) -> np.ndarray:
+    """``points`` as an (N, 2) float array; a ValueError naming the first that is not finite or lies outside
+    the scene's bounds (a distance there would be a number for a place the robot cannot be)."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    bad = ~np.isfinite(p).all(axis=1) | ~scene.inside_bounds(np.nan_to_num(p, nan=np.inf))
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"point {k} {tuple(p[k].tolist())} is {'not finite' if not np.isfinite(p[k]).all() else 'outside the bounds ' + str(scene.bounds)}")
+    return p
+
+
 class GoalDistances:
     """Exact shortest lengths from arbitrary points to one ``goal`` (heading free at both ends)."""
 
@@ -54,8 +65,9 @@ class GoalDistances:
         return float(self(np.array([[x, y]]))[0])
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """Exact distance-to-go (N,) for points (N, 2); ``inf`` where a point has no legal path."""
-        p = np.asarray(points, float).reshape(-1, 2)
+        """Exact distance-to-go (N,) for points (N, 2); ``inf`` where a point has no legal path. A point that
+        is not finite or lies outside the bounds is a ValueError naming it."""
+        p = checked_points(self.scene, points)
         g = self.graph
         n = len(p)
         # Candidate 0: straight to the goal. Candidates 1..: tangent to circle c, direction d.

@@ -26,6 +26,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
+from sweeper_env.planner.field import checked_points
 from sweeper_env.planner.graph import DIRECTIONS, TOL, GraphQuery, TangentGraph
 
 TWO_PI = 2.0 * math.pi
@@ -213,7 +214,11 @@ class GoalPotential:
         return self.values[index]
 
     def at(self, x: float, y: float) -> float:
-        """The potential at (x, y): bilinear between the exact values at its cell's corners."""
+        """The potential at (x, y): bilinear between the exact values at its cell's corners (a ValueError for a
+        point that is not finite or lies outside the bounds)."""
+        x0, y0, x1, y1 = self.scene.bounds
+        if not (x0 - 1e-9 <= x <= x1 + 1e-9 and y0 - 1e-9 <= y <= y1 + 1e-9):  # NaN fails this too
+            raise ValueError(f"point ({x!r}, {y!r}) is {'not finite' if x != x or y != y else 'outside the bounds ' + str(self.scene.bounds)}")
         s = self.spacing
         nx, ny = self.shape
         px = min(max((x - self.dep.origin[0]) / s, 0.0), nx - 1 - 1e-9)
@@ -231,8 +236,9 @@ class GoalPotential:
         return float((a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy)
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """The potential (N,) at points (N, 2), vectorised (the corners needed are computed in one batch)."""
-        p = (np.asarray(points, float).reshape(-1, 2) - self.dep.origin) / self.spacing
+        """The potential (N,) at points (N, 2), vectorised (the corners needed are computed in one batch); a
+        point that is not finite or lies outside the bounds is a ValueError naming it."""
+        p = (checked_points(self.scene, points) - self.dep.origin) / self.spacing
         nx, ny = self.shape
         p[:, 0] = np.clip(p[:, 0], 0, nx - 1 - 1e-9)
         p[:, 1] = np.clip(p[:, 1], 0, ny - 1 - 1e-9)

@@ -11,9 +11,12 @@ import math
 import numpy as np
 
 from sweeper_env.scene.model import Scene, scene_from_dict
+from sweeper_env.scene.obstacles import SceneError
 
 #: Area per obstacle in the default scene (800 x 800 / 12).
 AREA_PER_OBSTACLE = 800.0 * 800.0 / 12
+#: Draws per obstacle before random_scene gives up (obstacles that cannot all fit).
+MAX_TRIES_PER_OBSTACLE = 2000
 
 
 def random_scene(n_obstacles: int, seed: int = 0, radius: tuple[float, float] = (30.0, 100.0)) -> Scene:
@@ -23,13 +26,26 @@ def random_scene(n_obstacles: int, seed: int = 0, radius: tuple[float, float] = 
     tangent candidates that the default scene has), the rest convex polygons of 3 to 7 random vertices.
     Obstacles stay inside the bounds, which is what :func:`scene_from_dict` requires.
     """
+    if isinstance(n_obstacles, bool) or not isinstance(n_obstacles, (int, np.integer)) or n_obstacles < 1:
+        raise SceneError(f"random_scene: n_obstacles must be a whole number >= 1, got {n_obstacles!r}")
+    if (len(radius) != 2 or not all(isinstance(v, (int, float, np.integer, np.floating)) and math.isfinite(v) for v in radius)
+            or not 0 < radius[0] <= radius[1]):
+        raise SceneError(f"random_scene: radius must be (lo, hi) with 0 < lo <= hi, got {radius!r}")
     rng = np.random.default_rng(seed)
     side = math.sqrt(n_obstacles * AREA_PER_OBSTACLE)
+    if 2 * radius[0] >= side:
+        raise SceneError(f"random_scene: obstacles of radius >= {radius[0]:g} do not fit in {side:.0f} x {side:.0f}")
     centers = np.zeros((0, 2))
     radii = np.zeros(0)
     obstacles = []
+    tries = 0
     while len(obstacles) < n_obstacles:
-        r = rng.uniform(*radius)
+        tries += 1
+        if tries > MAX_TRIES_PER_OBSTACLE * n_obstacles:
+            raise SceneError(f"random_scene: placed {len(obstacles)} of {n_obstacles} obstacles of radius "
+                             f"{radius[0]:g}-{radius[1]:g} in {side:.0f} x {side:.0f} after {tries - 1} tries; "
+                             f"they do not fit: ask for fewer or smaller ones")
+        r = min(rng.uniform(*radius), side / 2)
         c = rng.uniform(r, side - r, 2)
         if len(radii) and np.any(np.hypot(*(centers - c).T) < radii + r):
             continue
