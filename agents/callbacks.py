@@ -41,10 +41,16 @@ class QueryEvalCallback(BaseCallback):
     def _on_training_start(self) -> None:
         self._t0 = time.perf_counter()
         points = curve(self.out_dir)
-        self.best = max((_rank(p) for p in points), default=None)
+        # the best model's rank is kept beside it, so a curve lost or moved aside does not reset it (a worse
+        # model would then overwrite the best)
+        self.best = max([_rank(p) for p in points] + [r for r in [best_rank(self.out_dir)] if r is not None],
+                        default=None)
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
-        if not points:
-            self.evaluate()  # the starting point (a cloned policy may be the best there is)
+        due = self.num_timesteps > 0 and self.num_timesteps % self.eval_freq == 0
+        if not points or (due and int(points[-1]["timesteps"]) < self.num_timesteps):
+            # the starting point (a cloned policy may be the best there is), or a resume from the checkpoint
+            # of an evaluation step whose evaluation was interrupted: it is run again
+            self.evaluate()
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self._next:
@@ -69,10 +75,27 @@ class QueryEvalCallback(BaseCallback):
         if self.best is None or _rank(point) > self.best:
             self.best = _rank(point)
             self.model.save(str(self.out_dir / "best_model.zip"))
+            rank = self.out_dir / BEST_RANK_FILE
+            tmp = rank.with_name(f".best-{os.getpid()}.json")
+            tmp.write_text(json.dumps({k: point[k] for k in ("timesteps", "success_rate", "time_ratio_mean")}))
+            tmp.replace(rank)
         for key in ("success_rate", "time_ratio_mean"):
             if math.isfinite(point[key]):
                 self.logger.record(f"eval/{key}", point[key])
         return point
+
+
+#: Beside best_model.zip: the curve point it was chosen at (its rank survives a damaged curve).
+BEST_RANK_FILE = "best_model.json"
+
+
+def best_rank(run_dir: Path) -> tuple[float, float] | None:
+    """The rank of the run's best model, from the file beside it (None if there is none or it is unreadable)."""
+    try:
+        point = json.loads((Path(run_dir) / BEST_RANK_FILE).read_text())
+        return _rank({"success_rate": float(point["success_rate"]), "time_ratio_mean": float(point["time_ratio_mean"])})
+    except (OSError, ValueError, TypeError, KeyError):
+        return None
 
 
 def _rank(point: dict) -> tuple[float, float]:

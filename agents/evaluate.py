@@ -21,7 +21,7 @@ import numpy as np
 from .base import Agent
 from .registry import AGENTS, make_agent
 from .rollout import rollout
-from sweeper_env.env.episode import NO_VALUE
+from sweeper_env.env.episode import NO_VALUE, Cause
 from sweeper_env.files import PICTURE_SUFFIXES, output_file
 from sweeper_env.planner import PlanningError
 from sweeper_env.tasks import TASKS
@@ -183,10 +183,10 @@ def summarize(infos: list[dict], task: str, agent: str) -> dict:
         "min_clearance": float(min(i["min_clearance"] for i in infos)),
     }
     for cause, key in zip(CAUSES, ("collisions", "rollovers", "timeouts", "out_of_bounds")):
-        count = sum(i["cause"] == cause for i in infos)
+        count = sum(Cause.of(i["cause"]) == Cause.of(cause) for i in infos)
         summary[key] = count
         summary[f"{key}_ci95"] = [v * n for v in wilson(count, n)]
-    summary["per_episode"] = [{"cause": i["cause"], "time_ratio": _known(i["time_ratio"]),
+    summary["per_episode"] = [{"cause": str(Cause.of(i["cause"])), "time_ratio": _known(i["time_ratio"]),
                                "length_ratio": _known(i["length_ratio"]), "path_time": i["path_time"],
                                "optimal_time": _known(i["optimal_time"])} for i in infos]
     return summary

@@ -183,6 +183,12 @@ def main(argv=None) -> int:
     elif (out / "model.zip").exists() or found:
         print(f"error: {out} already holds a run; use --resume to continue it or --out for a new one", file=sys.stderr)
         return 2
+    elif (out / "config.json").exists() or (out / "eval").exists():
+        # a run that stopped before its first checkpoint: nothing to resume, and a new run there would append
+        # to its curve
+        print(f"error: {out} holds a run that stopped before its first checkpoint (nothing to resume); use --out "
+              f"for a new run, or delete {out} to start it again", file=sys.stderr)
+        return 2
 
     # Everything the command line can get wrong is checked before the run directory exists, so a refused
     # run leaves nothing behind (nor shifts the next default run's number).

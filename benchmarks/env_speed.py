@@ -37,6 +37,7 @@ import pymunk
 import sweeper_env  # noqa: F401  (registers the environments)
 from sweeper_env import kernels
 from sweeper_env.env import SweeperEnv
+from sweeper_env.env.episode import Cause
 from sweeper_env.env.vector import SweeperVectorEnv
 from sweeper_env.planner import planner_for
 from sweeper_env.scene import default_scene
@@ -174,7 +175,7 @@ print(json.dumps({"lidar_1": b.lidar_us(1, 2000), "lidar_1024": b.lidar_us(1024,
 
 def record_tracker(episodes: int, seed: int = 7000) -> list[tuple[int, list]]:
     """The tracker's actions on ``episodes`` random-task episodes it wins, by seed: a policy that succeeds."""
-    from agents.tracker import Tracker
+    from sweeper_agents.tracker import Tracker  # the agents package, installed
 
     env, tracker, out, k = SweeperEnv(**RANDOM), Tracker(), [], seed
     while len(out) < episodes:
@@ -186,7 +187,7 @@ def record_tracker(episodes: int, seed: int = 7000) -> list[tuple[int, list]]:
             obs, _, term, trunc, info = env.step(actions[-1])
             if term or trunc:
                 break
-        if info["cause"] == "goal":
+        if info["cause"] == Cause.GOAL:
             out.append((k, actions))
         k += 1
     return out
@@ -198,6 +199,7 @@ import numpy as np
 sys.path.insert(0, sys.argv[1])
 import env_speed as b
 from sweeper_env.env import SweeperEnv
+from sweeper_env.env.episode import Cause
 episodes = json.load(open(sys.argv[2]))
 out = {"random": b.run_single(SweeperEnv(**b.RANDOM), int(sys.argv[3]))[0]}
 for kind in ("fastest", "shortest"):
@@ -209,7 +211,7 @@ for kind in ("fastest", "shortest"):
         for a in actions:
             _, _, term, trunc, info = env.step(a)
         steps += len(actions)
-        wins += info["cause"] == "goal" and np.isfinite(info["time_ratio"])
+        wins += info["cause"] == 1 and info["time_ratio"] > 0  # Cause.GOAL, judged against its optimum
     out[kind] = steps / (time.perf_counter() - t)
     assert wins == len(episodes), f"{kind}: {wins} of {len(episodes)} replayed episodes won"
 out["steps"] = steps / len(episodes)

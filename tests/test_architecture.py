@@ -217,13 +217,13 @@ def _check_reward_term(namespace, tmp_path):
     env = SweeperEnv(task="O-A")
     env.reset(seed=0)
     _, reward, _, _, info = env.step(np.array([0.5, 0.0]))
-    bonus = info["reward_terms"]["clearance_bonus"]
+    bonus = info["reward_clearance_bonus"]
     assert bonus == pytest.approx(0.01 * min(info["clearance"] - 10.0, 5.0))
-    assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+    assert reward == pytest.approx(sum(v for k, v in info.items() if k.startswith("reward_")), abs=1e-12)
     venv = SweeperVectorEnv(2, task="O-A")
     venv.reset(seed=0)
     _, rewards, _, _, infos = venv.step(np.array([[0.5, 0.0], [0.5, 0.0]]))
-    assert rewards[0] == pytest.approx(reward, abs=1e-12) and "clearance_bonus" in infos["reward_terms"]
+    assert rewards[0] == pytest.approx(reward, abs=1e-12) and "reward_clearance_bonus" in infos
 
 
 def _undo_reward_term():

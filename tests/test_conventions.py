@@ -9,7 +9,7 @@ import pytest
 
 import sweeper_env  # noqa: F401
 from sweeper_env.env import SweeperEnv
-from sweeper_env.env.core import INFO_KEYS
+from sweeper_env.env.core import info_keys
 from sweeper_env.env.vector import SweeperVectorEnv
 
 
@@ -40,7 +40,7 @@ def no_nan(info: dict) -> bool:
 def test_one_info_schema_from_reset_to_the_end(obs_mode):
     env = SweeperEnv(task="random", speed_limiter=True, obs_mode=obs_mode)
     _, info = env.reset(seed=2)
-    expected = list(INFO_KEYS) + (["penalty"] if obs_mode == "goal" else [])
+    expected = list(info_keys()) + (["penalty"] if obs_mode == "goal" else [])
     assert list(info) == expected
     schema = shape_of(info)
     rng = np.random.default_rng(0)
@@ -82,7 +82,7 @@ def test_the_vector_env_has_every_key_for_every_sub_env_at_every_step():
     for _ in range(150):
         _, _, term, trunc, info = venv.step(rng.uniform(-1, 1, (3, 2)))
         assert set(info) == keys and no_nan(info)
-        for key in INFO_KEYS:
+        for key in info_keys():
             assert info[f"_{key}"].all(), key  # every sub-env has every key (is_success too)
         ended += int((term | trunc).sum())
     assert ended

@@ -10,7 +10,8 @@ from agents.tracker import Tracker
 from sweeper_env import kernels
 from sweeper_env.env import SweeperEnv
 from sweeper_env.env.config import EnvConfig, option_names
-from sweeper_env.env.core import CAUSES, REWARD_TERMS
+from sweeper_env.env.core import REWARD_TERMS
+from sweeper_env.env.episode import Cause
 from sweeper_env.env.vector import SweeperVectorEnv
 
 needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba is not installed (pip install 'sweeper-env[fast]')")
@@ -86,7 +87,7 @@ def test_compiled_step_equals_the_numpy_reference(kwargs, monkeypatch):
             _same(x, y, f"step {step} {name}")
         _same(_flat(out_c[4]), _flat(out_r[4]), f"step {step} info")
         for i in np.flatnonzero(out_c[2] | out_c[3]):
-            causes.add(out_c[4]["cause"][i])
+            causes.add(str(out_c[4]["cause"][i]))
         violations += int((out_c[4]["cost"] > 0).sum())
     assert violations, "no rule was broken: the run proves nothing about violations"
     assert kwargs.get("terminate_on_violation") is False or {"collision", "rollover", "out_of_bounds"} & causes, causes
@@ -123,8 +124,8 @@ def test_reward_is_the_sum_of_the_named_terms_of_one_table():
     rng = np.random.default_rng(0)
     for _ in range(100):
         _, reward, term, trunc, info = env.step(rng.uniform(-1, 1, 2))
-        assert list(info["reward_terms"]) == [t.name for t in REWARD_TERMS]
-        assert reward == pytest.approx(sum(info["reward_terms"].values()), abs=1e-12)
+        assert [k for k in info if k.startswith("reward_")] == [f"reward_{t.name}" for t in REWARD_TERMS]
+        assert reward == pytest.approx(sum(info[f"reward_{t.name}"] for t in REWARD_TERMS), abs=1e-12)
         if term or trunc:
             env.reset()
 
@@ -154,6 +155,11 @@ def test_cause_codes_name_every_ending_and_the_loops_use_the_same():
     from sweeper_env.env import core
     from sweeper_env.kernels import step as ks
 
-    assert CAUSES[0] is None and set(CAUSES[1:]) == {"goal", "collision", "rollover", "out_of_bounds", "time_limit"}
+    assert str(Cause(0)) == "" and {str(c) for c in Cause if c} == {"goal", "collision", "rollover", "out_of_bounds",
+                                                                     "time_limit"}
+    assert all(c == str(c) and Cause.of(str(c)) is c and Cause.of(int(c)) is c for c in Cause)
+    assert Cause.GOAL != "collision" and f"{Cause.TIME_LIMIT}" == "time_limit"
+    with pytest.raises(ValueError, match="unknown cause 'crash'"):
+        Cause.of("crash")
     for name in ("GOES_ON", "GOAL", "COLLISION", "ROLLOVER", "OUT_OF_BOUNDS", "TIME_LIMIT"):
         assert getattr(ks, f"C_{name}") == getattr(core, name), name

@@ -153,7 +153,7 @@ def episode_return(env, policy, options, steps=2000):
     total = 0.0
     for _ in range(steps):
         _, r, term, trunc, info = env.step(policy(env))
-        assert abs(sum(info["reward_terms"].values()) - r) < 1e-12
+        assert abs(sum(v for k, v in info.items() if k.startswith("reward_")) - r) < 1e-12
         total += r
         if term or trunc:
             return total, info
@@ -245,7 +245,7 @@ def test_near_penalty_charges_the_band_beyond_the_clearance():
         # the swept clearance of the step, from shapely: distance from the disc's centre to the segment, less 40
         c = LineString([(x0, 9.6), (env.state.x, 9.6)]).distance(Point(100, 60)) - 40
         expected = -2.0 * env.dt * min(max(1 - (c - 10) / 1.0, 0), 1)
-        assert info["reward_terms"]["near"] == pytest.approx(expected, abs=1e-9)
+        assert info["reward_near"] == pytest.approx(expected, abs=1e-9)
         assert r - r0 == pytest.approx(expected, abs=1e-9)  # the only difference the option makes
         charged.append(expected < 0)
         assert not term
@@ -297,7 +297,7 @@ def test_near_band_wider_than_one_unit_and_beyond_a_safety_margin():
     far_charged = 0
     for c, info, _ in steps:
         expected = -2.0 * 0.5 * min(max(1 - (c - 10.2) / 3.0, 0), 1)
-        assert info["reward_terms"]["near"] == pytest.approx(expected, abs=1e-9)
+        assert info["reward_near"] == pytest.approx(expected, abs=1e-9)
         far_charged += 11.2 < c < 13.2
     assert far_charged > 0
 
@@ -324,7 +324,7 @@ def test_cost_mode_keeps_the_episode_running():
         costs.append(info["cost"])
         terminated |= term
     assert sum(costs) > 0 and not terminated
-    assert info["reward_terms"]["penalty"] == 0.0
+    assert info["reward_penalty"] == 0.0
 
 
 def test_time_limit_truncates():

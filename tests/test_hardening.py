@@ -263,3 +263,106 @@ def test_train_refuses_an_out_that_is_a_file(tmp_path):
     done = subprocess.run([sys.executable, str(ROOT / "train.py"), "--out", str(file)], cwd=tmp_path,
                           capture_output=True, text=True, timeout=600)
     assert done.returncode == 2 and "is a file" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_infinite_notice_time_starts_no_timer_thread(monkeypatch):
+    """The yardstick worker sets NOTICE_S to infinity (no notices from the background); a Timer of an infinite
+    interval raised OverflowError in its thread at every optimisation."""
+    import math
+    import threading
+
+    from sweeper_env.env import optimum
+
+    started = []
+    monkeypatch.setattr(threading.Timer, "start", lambda self: started.append(self))
+    monkeypatch.setattr(optimum, "NOTICE_S", math.inf)
+    with optimum._notice("never said"):
+        pass
+    assert started == []
+    monkeypatch.setattr(optimum, "NOTICE_S", 5.0)
+    with optimum._notice("said after 5 s"):
+        pass
+    assert len(started) == 1 and started[0].interval == 5.0
+
+
+@pytest.mark.parametrize("bounds", [(0.0, 0.0, 1e8, 1e8), (1e9, 1e9, 1e9 + 800, 1e9 + 800), (-2e6, 0.0, 0.0, 800.0)])
+def test_scenes_beyond_the_precision_of_the_tolerances_are_refused_when_built(bounds):
+    """A scene with bounds of 1e8 (or moved to 1e9) gave a false 'the goal is cut off' from the planner: a
+    double's spacing there is far above the 1e-9 tolerances. It is refused when built, naming the limit."""
+    from sweeper_env.scene import SceneError
+    from sweeper_env.scene.model import MAX_COORDINATE, Scene
+
+    with pytest.raises(SceneError, match="beyond 1e\\+06"):
+        Scene(obstacles=(), bounds=bounds)
+    # the limit itself is fine, and a double's spacing there is below the tolerances
+    Scene(obstacles=(), bounds=(-MAX_COORDINATE, -MAX_COORDINATE, MAX_COORDINATE, MAX_COORDINATE))
+    assert np.spacing(MAX_COORDINATE) < 1e-9
+
+
+def test_a_scene_file_beyond_the_limit_is_refused_by_name(tmp_path):
+    import json
+
+    from sweeper_env.scene import SceneError, load_scene
+
+    f = tmp_path / "far.json"
+    f.write_text(json.dumps({"bounds": [0, 0, 1e8, 1e8], "obstacles": [{"type": "circle", "center": [5e7, 5e7],
+                                                                        "radius": 100}]}))
+    with pytest.raises(SceneError, match="bounds"):
+        load_scene(f)
+
+
+# -- runs lose nothing -----------------------------------------------------------------------------------
+
+
+def _curve_steps(run: Path) -> list[int]:
+    return [p["timesteps"] for p in json.loads((run / "eval" / "curve.json").read_text())]
+
+
+def test_an_evaluation_interrupted_on_a_checkpoint_step_is_run_again_on_resume(tmp_path):
+    """Evaluations and checkpoints fall on the same steps by default; a kill during the evaluation at step S
+    (after S's checkpoint) lost that curve point for good, as the resume starts at S and evaluates next at
+    S + eval_freq."""
+    from test_reliability import finish, train
+
+    run = tmp_path / "run"
+    code, _, err = finish(train("--out", str(run), "--timesteps", "2048"))
+    assert code == 0, err[-3000:]
+    assert _curve_steps(run) == [0, 1024, 2048]
+    curve = json.loads((run / "eval" / "curve.json").read_text())
+    (run / "eval" / "curve.json").write_text(json.dumps(curve[:-1]))  # as if killed during step 2048's evaluation
+    code, out, err = finish(train("--out", str(run), "--timesteps", "3072", "--resume"))
+    assert code == 0, err[-3000:]
+    assert "from step 2048" in out
+    assert _curve_steps(run) == [0, 1024, 2048, 3072]
+
+
+def test_a_damaged_curve_does_not_reset_the_best_models_rank(tmp_path):
+    from test_reliability import finish, train
+
+    run = tmp_path / "run"
+    code, _, err = finish(train("--out", str(run), "--timesteps", "1024"))
+    assert code == 0, err[-3000:]
+    kept = json.loads((run / "best_model.json").read_text())
+    assert kept["timesteps"] in _curve_steps(run)
+    # a best model no later evaluation can beat (a ratio below any legal path's), then a damaged curve
+    (run / "best_model.json").write_text(json.dumps({**kept, "success_rate": 1.0, "time_ratio_mean": 0.5}))
+    best = (run / "best_model.zip").read_bytes()
+    (run / "eval" / "curve.json").write_text("[{\"timesteps\": 0, ")
+    code, _, err = finish(train("--out", str(run), "--timesteps", "2048", "--resume"))
+    assert code == 0, err[-3000:]
+    assert "unreadable" in err and _curve_steps(run)[0] == 1024  # the curve starts again at the resume step
+    assert (run / "best_model.zip").read_bytes() == best  # and a worse model did not take the best's place
+
+
+def test_a_folder_of_a_run_that_died_before_its_first_checkpoint_is_refused_not_mixed(tmp_path):
+    from test_reliability import finish, train
+
+    run = tmp_path / "run"
+    (run / "eval").mkdir(parents=True)  # what a run killed after its first evaluation, before a checkpoint, leaves
+    (run / "config.json").write_text(json.dumps({"task": "O-A", "seed": 0}))
+    (run / "eval" / "curve.json").write_text(json.dumps([{"timesteps": 0, "success_rate": 0.0, "time_ratio_mean": -1}]))
+    code, _, err = finish(train("--out", str(run), "--timesteps", "1024"))
+    assert code == 2 and "stopped before its first checkpoint" in err, err[-2000:]
+    assert _curve_steps(run) == [0]  # untouched
+    code, _, err = finish(train("--out", str(run), "--timesteps", "1024", "--resume"))
+    assert code == 2 and "no checkpoint" in err

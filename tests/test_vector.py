@@ -9,6 +9,7 @@ from gymnasium.vector import AutoresetMode
 import sweeper_env  # noqa: F401
 from agents.tracker import Tracker
 from sweeper_env.env import SweeperEnv
+from sweeper_env.env.episode import Cause
 from sweeper_env.env.vector import SweeperVectorEnv
 from sweeper_env.tasks import TASKS
 
@@ -64,7 +65,7 @@ def test_batched_results_equal_the_single_envs(task, route_hint, near, margin):
                     assert info["cause"] == info_v["cause"][i] and info["is_success"] == info_v["is_success"][i]
                     for key in SUMMARY:
                         assert info[key] == pytest.approx(info_v[key][i], abs=1e-9, nan_ok=True), key
-                    causes.append(info["cause"])
+                    causes.append(str(info["cause"]))
                     pending[i] = True
             assert np.allclose(obs_v[i], obs_s[i], rtol=0, atol=1e-9)
     assert causes, "no episode ended: the run proves nothing about episode ends"
@@ -90,8 +91,8 @@ def test_next_step_autoreset():
     venv.reset(seed=0)
     stand = np.array([[-1.0, 0.0], [1.0, 1.0]])  # env 1 rolls over at once; env 0 stands still
     _, rew, term, _, info = venv.step(stand)
-    # every key for every sub-env at every step (the single env's schema): a running episode's cause is ""
-    assert term.tolist() == [False, True] and info["cause"].tolist() == ["", "rollover"] and info["_cause"].all()
+    # every key for every sub-env at every step (the single env's schema): a running episode's cause is NONE
+    assert term.tolist() == [False, True] and info["cause"].tolist() == [Cause.NONE, Cause.ROLLOVER] == ["", "rollover"] and info["_cause"].all()
     assert info["is_success"].tolist() == [False, False] and info["time_ratio"].tolist() == [-1.0, -1.0]
     obs, rew, term, trunc, info = venv.step(stand)
     assert rew[1] == 0.0 and not term[1] and not trunc[1]  # the reset step: its info is the reset info

@@ -111,3 +111,19 @@ def test_a_failed_episode_withdraws_its_request(monkeypatch):
         if term or trunc:
             break
     assert info["cause"] != "goal" and (withdrawn or yardstick.worker() is None)
+
+
+def test_the_worker_leaves_quietly_when_its_env_process_has_gone():
+    """A process that exits while its worker answers closed the pipe: the worker printed a BrokenPipeError
+    traceback into the user's terminal. It returns instead."""
+    scene = default_scene()
+    (pts, h), = queries(1, seed=78)
+    requests = io.BytesIO()
+    yardstick._send(requests, ("fastest", 0, (scene, pts, h)))
+    requests.seek(0)
+
+    class Gone(io.BytesIO):
+        def write(self, data):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    yardstick.serve(requests, Gone())  # returns, raising nothing

@@ -25,19 +25,18 @@ from sweeper_env import kernels
 from sweeper_env.env import rules
 from sweeper_env.kernels import step as ks
 from sweeper_env.env.config import EnvConfig
-from sweeper_env.env.episode import NO_VALUE, Episode, RobotState, episode_summary
+from sweeper_env.env.episode import NO_VALUE, Cause, Episode, RobotState, episode_summary
 from sweeper_env.env.potentials import PotentialRows
 from sweeper_env.env.sampler import Drawn, EpisodeSampler
 from sweeper_env.world import World
 
-#: Why an episode ended, by code (0: it goes on).
-CAUSES = (None, "goal", "collision", "rollover", "out_of_bounds", "time_limit")
-GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = range(len(CAUSES))
-#: Every info's keys, in order, at every step and reset (``reward_terms`` is a dict of the terms; the goal
-#: layout adds ``penalty``). Figures that do not exist yet are :data:`~sweeper_env.env.episode.NO_VALUE`, and
-#: ``cause`` is "" while the episode goes on.
+#: Why an episode ended, by code (NONE, 0: it goes on).
+GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = tuple(Cause)
+#: Every info's keys but the reward terms', in order, at every step and reset (:func:`info_keys` has them all;
+#: the goal layout adds ``penalty``). Figures that do not exist yet are :data:`~sweeper_env.env.episode.NO_VALUE`,
+#: and ``cause`` is ``Cause.NONE`` (0) while the episode goes on.
 INFO_KEYS = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage",
-             "is_success", "reward_terms", "start", "start_heading", "goal", "start_distance", "cause", "path_length",
+             "is_success", "start", "start_heading", "goal", "start_distance", "cause", "path_length",
              "path_time", "min_clearance", "total_cost", "optimal_length", "optimal_time", "length_ratio", "time_ratio")
 #: The core's names for rows of its packed state.
 _ROW_NAMES = ("x", "y", "heading", "speed", "curvature", "time", "distance", "cost", "here", "min_clearance", "potential",
@@ -55,7 +54,8 @@ class RewardTerm:
     value: Callable[["Step", "SweeperCore"], np.ndarray]
 
 
-#: The step reward's terms, in the order they are summed; each step's terms are ``info["reward_terms"]``.
+#: The step reward's terms, in the order they are summed; each step's term ``name`` is ``info["reward_<name>"]``
+#: (flat keys, as Gymnasium's MuJoCo envs give ``reward_ctrl``: batching clients take no nested infos).
 #: Appending one adds it to every env made from then on, single and vector alike.
 REWARD_TERMS: list[RewardTerm] = [
     RewardTerm("time", lambda cfg: 1.0, lambda s, core: -s.elapsed),
@@ -63,6 +63,13 @@ REWARD_TERMS: list[RewardTerm] = [
     RewardTerm("near", lambda cfg: cfg.near_penalty, lambda s, core: -s.elapsed * s.near_depth),
     RewardTerm("penalty", lambda cfg: 1.0, lambda s, core: np.where(s.failed, -core.penalty, 0.0)),
 ]
+
+
+def info_keys() -> tuple[str, ...]:
+    """Every info's keys, in order: :data:`INFO_KEYS` with ``reward_<name>`` of each of :data:`REWARD_TERMS`
+    after ``is_success`` (the goal layout adds ``penalty``)."""
+    at = INFO_KEYS.index("is_success") + 1
+    return INFO_KEYS[:at] + tuple(f"reward_{t.name}" for t in REWARD_TERMS) + INFO_KEYS[at:]
 
 
 @dataclass
@@ -90,7 +97,7 @@ class Step:
     failed: np.ndarray = None
     terminated: np.ndarray = None
     truncated: np.ndarray = None
-    cause: np.ndarray = None  # int codes into CAUSES
+    cause: np.ndarray = None  # int codes of Cause
     terms: dict = None
     reward: np.ndarray = None
     out_f: np.ndarray = None  # the compiled drive's packed outputs (rows of sweeper_env.kernels.step)
@@ -188,7 +195,7 @@ class SweeperCore:
     # -- infos: the same keys, with the same types, at every step and reset -------------------------------
 
     def infos(self, s: Step | None, robots=None) -> dict:
-        """The info of every robot (or of ``robots``) as arrays, by :data:`INFO_KEYS`: the step's figures
+        """The info of every robot (or of ``robots``) as arrays, by :func:`info_keys`: the step's figures
         (``s``), or a reset's (``s`` None); an episode's end overwrites the summary keys (:meth:`summary`)."""
         rows = slice(None) if robots is None else np.asarray(robots, int)
         n = self.n if robots is None else len(rows)
@@ -201,11 +208,10 @@ class SweeperCore:
             "speed_limited": s.limited[rows] if s is not None else np.zeros(n, bool),
             "cost": s.cost[rows] if s is not None else zeros.copy(), "stage": self.stage[rows].copy(),
             "is_success": np.zeros(n, bool),
-            "reward_terms": ({k: v[rows] for k, v in s.terms.items()} if s is not None
-                             else {t.name: zeros.copy() for t in REWARD_TERMS}),
+            **{f"reward_{t.name}": (s.terms[t.name][rows] if s is not None else zeros.copy()) for t in REWARD_TERMS},
             "start": self.start_xy[rows].copy(), "start_heading": self.start_heading[rows].copy(),
             "goal": self.goal_xy[rows].copy(), "start_distance": self.start_distance[rows].copy(),
-            "cause": np.full(n, "", dtype=object), "path_length": self.distance[rows].copy(),
+            "cause": np.array([Cause.NONE] * n, dtype=object), "path_length": self.distance[rows].copy(),
             "path_time": self.time[rows].copy(), "min_clearance": self.min_clearance[rows].copy(),
             "total_cost": self.cost[rows].copy(), "optimal_length": never.copy(), "optimal_time": never.copy(),
             "length_ratio": never.copy(), "time_ratio": never,
@@ -214,7 +220,7 @@ class SweeperCore:
             out["penalty"] = self.penalty[rows].copy()
         return out
 
-    def summary(self, i: int, cause: str) -> dict:
+    def summary(self, i: int, cause: Cause) -> dict:
         """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""
         return episode_summary(self.robot_state(i), self.episodes[i], cause, self.config.optimal_time)
 
@@ -309,9 +315,4 @@ class SweeperCore:
 def new_world(config: EnvConfig) -> World:
     """The scene's Pymunk world, measuring motions exactly as far as the near band and the margin reach."""
     return World(config.scene, near=config.safety_margin + config.near_margin)
-
-
-def cause_names(codes: np.ndarray) -> list:
-    """The cause names of codes (None where the episode goes on)."""
-    return [CAUSES[int(c)] for c in codes]
 

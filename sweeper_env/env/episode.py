@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import IntEnum
 
 import numpy as np
 
@@ -142,17 +143,55 @@ class Motion:
         return float(self.collision) + float(self.command.rollover) + float(self.out_of_bounds)
 
 
+class Cause(IntEnum):
+    """Why an episode ended: ``info["cause"]``, an int (so that batching clients stack it like any other
+    figure), ``NONE`` while the episode goes on. ``str(cause)`` is its name (``"goal"``, ``"collision"``...,
+    ``""`` for NONE), and a cause compares equal to its name too (``info["cause"] == "goal"``, as in 0.1,
+    where it was a string). The compiled loops use the same codes."""
+
+    NONE = 0
+    GOAL = 1
+    COLLISION = 2
+    ROLLOVER = 3
+    OUT_OF_BOUNDS = 4
+    TIME_LIMIT = 5
+
+    def __str__(self) -> str:
+        return "" if self is Cause.NONE else self.name.lower()
+
+    __format__ = object.__format__  # f"{cause}" is str(cause)
+
+    def __eq__(self, other) -> bool:
+        return str(self) == other if isinstance(other, str) else int.__eq__(self, other)
+
+    def __ne__(self, other) -> bool:
+        return not self == other
+
+    __hash__ = int.__hash__
+
+    @classmethod
+    def of(cls, value) -> "Cause":
+        """The cause ``value`` names: a code (int, numpy int) or a name (``"goal"``, ...; ``""`` is NONE)."""
+        if isinstance(value, str):
+            for cause in cls:
+                if str(cause) == value:
+                    return cause
+            raise ValueError(f"unknown cause {value!r}; one of {[str(c) for c in cls if c]}")
+        return cls(int(value))
+
+
 #: What a figure that does not exist is reported as, in every info (never NaN, which batching libraries
 #: refuse): the optimum and the ratios of an episode that has not succeeded (yet, or at all).
 NO_VALUE = -1.0
 
 
-def episode_summary(state: RobotState, episode: Episode, cause: str, optimal_time: str = "fastest") -> dict:
+def episode_summary(state: RobotState, episode: Episode, cause: Cause, optimal_time: str = "fastest") -> dict:
     """The end-of-episode figures. A successful episode is judged against the optimum for its start,
     heading and goal (computed beside it, :mod:`sweeper_env.env.yardstick`); a failed one reports
     :data:`NO_VALUE` there (``env.unwrapped.optimum`` gives it on demand), and so does a success from a
     heading the planner finds no path from."""
-    success = cause == "goal"
+    cause = Cause(cause)
+    success = cause == Cause.GOAL
     best_length = best_time = NO_VALUE
     if not success:
         episode.withdraw()

@@ -287,13 +287,16 @@ class _notice:
 
     def __enter__(self) -> "_notice":
         self._start = time.perf_counter()
-        self._timer = threading.Timer(NOTICE_S, self._say)
-        self._timer.daemon = True
-        self._timer.start()
+        self._timer = None
+        if math.isfinite(NOTICE_S):  # infinite: no notice at all (the yardstick worker), and no thread
+            self._timer = threading.Timer(NOTICE_S, self._say)
+            self._timer.daemon = True
+            self._timer.start()
         return self
 
     def __exit__(self, *exc) -> None:
-        self._timer.cancel()
+        if self._timer is not None:
+            self._timer.cancel()
         if time.perf_counter() - self._start >= NOTICE_S:
             self._say()
 

@@ -54,13 +54,24 @@ class PotentialRows:
             self._grow()
         return self._free.pop()
 
-    def _grow(self) -> None:
-        """Double the rows (the pooled potentials are pointed at their rows' new place)."""
+    def _reserve(self, k: int) -> None:
+        """At least ``k`` free rows, in one allocation (a batched reset of N robots grows the pool once)."""
+        if len(self._free) < k:
+            self._grow(k - len(self._free))
+
+    def _grow(self, at_least: int = 1) -> None:
+        """Double the rows, or add ``at_least`` if that is more (the pooled potentials are pointed at their
+        rows' new place)."""
         old = len(self._leg)
-        grow = max(old, 1)
-        self.values = np.vstack([self.values, np.full((grow, self.points), np.nan)])
+        grow = max(old, at_least, 1)
+        # one new array each, the old rows copied in (a stack of old and new would hold the new rows twice)
+        values = np.full((old + grow, self.points), np.nan)
+        values[:old] = self.values
+        self.values = values
         if self.first is not None:
-            self.first = np.concatenate([self.first, np.full((grow, self.points, 2), np.nan)])
+            first = np.full((old + grow, self.points, 2), np.nan)
+            first[:old] = self.first
+            self.first = first
         self._leg += [None] * grow
         self._refs += [0] * grow
         self._pooled += [False] * grow
@@ -122,6 +133,7 @@ class PotentialRows:
         own = [k for k, p in enumerate(potentials) if p is None]
         if own:
             targets = [np.asarray(drawn[k][0][1:], float) for k in own]
+            self._reserve(sum(len(t) for t in targets))
             rows = [self._new_row() for _ in range(sum(len(t) for t in targets))]
             storage = [(self.values[r], self.first[r] if self.first is not None else None) for r in rows]
             legs = GoalPotential.many(self.dep, np.concatenate(targets), storage)

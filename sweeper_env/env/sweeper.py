@@ -10,7 +10,8 @@ import numpy as np
 from gymnasium import spaces
 
 from sweeper_env.env.config import EnvConfig
-from sweeper_env.env.core import CAUSES, SweeperCore
+from sweeper_env.env.core import SweeperCore
+from sweeper_env.env.episode import Cause
 from sweeper_env.env.episode import Episode, RobotState
 from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, route_part
 from sweeper_env.env.rules import STRAIGHT
@@ -49,7 +50,7 @@ class SweeperEnv(gym.Env):
     | `start_heading` | `None` | `None`: the fastest path's first heading (`"random"` for the random task); `"random"`: uniform over headings whose first 10 units are legal and from which a legal path exists; `(lo, hi)`: the same within that interval of radians; or radians (a heading with no legal path is refused at reset with a `PlanningError`) |
     | `shaping` | `1.0` | weight of the potential-based shaping term (0 turns it off) |
     | `penalty` | `None` | subtracted on a collision, rollover or leaving the square; `None`: the time limit + 1 |
-    | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off; `info["reward_terms"]["near"]`) |
+    | `near_penalty` | `0.0` | per second, at the clearance limit, for driving within `near_margin` of it (0 turns it off; `info["reward_near"]`) |
     | `near_margin` | `1.0` | width of that band beyond the clearance limit; the cost falls linearly to 0 across it |
     | `safety_margin` | `0.0` | a stricter rule to train under: a motion closer than the clearance + this is a collision, and random starts and headings keep it too (evaluate with 0, the task's rule; the optimum stays the task's) |
     | `field_spacing` | `8.0` | grid spacing of the shaping potential (exact at grid points, bilinear between) |
@@ -94,7 +95,7 @@ class SweeperEnv(gym.Env):
     failure. With ``near_penalty`` > 0 (off by default), a step whose swept clearance c comes within
     ``near_margin`` of the limit L (10 + ``safety_margin``) also costs ``near_penalty * elapsed * (1 - (c -
     L) / near_margin)``: a dense signal to keep a berth, which sparse collisions do not give (and which that
-    ordering leaves out). Each term of each step is in ``info["reward_terms"]``.
+    ordering leaves out). Each step's term ``name`` is ``info["reward_<name>"]``.
 
     ## Starting State
 
@@ -111,7 +112,7 @@ class SweeperEnv(gym.Env):
 
     ## Info
 
-    The same keys, with the same types, at every step and at reset (``sweeper_env.env.core.INFO_KEYS``), so
+    The same keys, with the same types, at every step and at reset (``sweeper_env.env.core.info_keys()``), so
     that batching libraries (Gymnasium's vector envs, Tianshou, TorchRL) can stack them:
 
     | key | meaning |
@@ -119,9 +120,9 @@ class SweeperEnv(gym.Env):
     | `elapsed_time`, `distance`, `clearance` | seconds and units so far; distance to the nearest obstacle now |
     | `speed`, `speed_limit`, `speed_limited`, `cost` | this step's speed, its rollover limit, whether the limiter clamped it, rules broken (0-3) |
     | `stage`, `is_success` | targets reached so far; whether the episode ended at the goal |
-    | `reward_terms` | this step's named reward terms (a dict; zeros at reset) |
+    | `reward_time`, `reward_shaping`, `reward_near`, `reward_penalty` | this step's reward terms, flat as MuJoCo's `reward_ctrl` (zeros at reset; an appended term adds its own) |
     | `start`, `start_heading`, `goal`, `start_distance` | the episode's start, heading, goal and shortest heading-free distance |
-    | `cause` | `""` while the episode goes on, then `goal`, `collision`, `rollover`, `out_of_bounds` or `time_limit` |
+    | `cause` | a `sweeper_env.Cause`, an int: `NONE` (0) while the episode goes on, then `GOAL`, `COLLISION`, `ROLLOVER`, `OUT_OF_BOUNDS` or `TIME_LIMIT` (`str(cause)`: `"goal"`, ...) |
     | `path_length`, `path_time`, `min_clearance`, `total_cost` | the episode's figures so far (its summary at the end) |
     | `optimal_length`, `optimal_time`, `length_ratio`, `time_ratio` | against the exact optimum for the episode's start, heading and goal: at a success; `-1.0` before and for a failure |
 
@@ -282,8 +283,8 @@ class SweeperEnv(gym.Env):
         c = self.core
         self._trail.append((float(c.x[0]), float(c.y[0])))
         info = row_info(c.infos(s), 0)
-        cause = CAUSES[int(s.cause[0])]
-        if cause is not None:
+        cause = Cause(int(s.cause[0]))
+        if cause:
             info.update(c.summary(0, cause))
         if self.render_mode == "human":
             self.render()

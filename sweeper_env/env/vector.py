@@ -18,7 +18,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from sweeper_env.env.config import EnvConfig
-from sweeper_env.env.core import CAUSES, SweeperCore
+from sweeper_env.env.core import SweeperCore
+from sweeper_env.env.episode import Cause
 from sweeper_env.env.sweeper import observation_of
 
 
@@ -137,7 +138,7 @@ class SweeperVectorEnv(VectorEnv):
         done = terminated | truncated
         infos = core.infos(s)  # every key for every sub-env: the schema of SweeperEnv's info
         for i in np.flatnonzero(done):  # an episode's end: its summary
-            for key, value in core.summary(int(i), CAUSES[int(s.cause[i])]).items():
+            for key, value in core.summary(int(i), Cause(int(s.cause[i]))).items():
                 infos[key][i] = value
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             ended = np.flatnonzero(done)

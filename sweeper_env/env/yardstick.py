@@ -222,12 +222,15 @@ def serve(stdin=None, stdout=None) -> None:
             if rid in withdrawn:
                 withdrawn.discard(rid)
                 continue
-        _send(stdout, ("started", rid, None))
         try:
-            answer = ("done", rid, optimum.fastest(*args))
-        except Exception as exc:  # the planner's refusal travels back as the exception it is
-            answer = ("failed", rid, exc)
-        _send(stdout, answer)
+            _send(stdout, ("started", rid, None))
+            try:
+                answer = ("done", rid, optimum.fastest(*args))
+            except Exception as exc:  # the planner's refusal travels back as the exception it is
+                answer = ("failed", rid, exc)
+            _send(stdout, answer)
+        except (BrokenPipeError, ConnectionResetError):  # the env's process has gone: so does its worker, quietly
+            return
 
 
 if __name__ == "__main__":

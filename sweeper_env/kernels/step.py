@@ -33,7 +33,7 @@ F_BEFORE, F_AFTER, F_DEPTH = range(3)
 N_FIN_F = 3
 FB_FAILED, FB_TERMINATED, FB_TRUNCATED = range(3)
 N_FIN_B = 3
-#: Cause codes (``sweeper_env.env.core.CAUSES``).
+#: Cause codes (``sweeper_env.env.episode.Cause``).
 C_GOES_ON, C_GOAL, C_COLLISION, C_ROLLOVER, C_OUT_OF_BOUNDS, C_TIME_LIMIT = range(6)
 #: What a point's clearance is capped at where no obstacle is within reach (:data:`sweeper_env.world.FAR`).
 FAR = 1e4

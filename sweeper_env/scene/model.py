@@ -26,6 +26,11 @@ DEFAULT_MAX_SPEED = 5.0
 DEFAULT_MIN_TURN_RADIUS = 10.0
 
 
+#: The largest coordinate a scene may reach. The planner decides tangency and contact to within 1e-9 units;
+#: a double holds that only for magnitudes up to about 1e6 (its spacing there is 1.2e-10), so a scene
+#: beyond it is refused when it is built rather than answered wrongly ("no legal path") later.
+MAX_COORDINATE = 1e6
+
 #: Scene-file format versions this package reads; a file without "version" is version 1.
 SUPPORTED_VERSIONS = (1,)
 #: The keys of a scene file, and of its "robot" object.
@@ -66,6 +71,10 @@ class Scene:
         bounds = tuple(b.tolist()) if b.shape == (4,) else ()
         if len(bounds) != 4 or not all(map(math.isfinite, bounds)) or not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
             raise SceneError(f"'bounds' must be [xmin, ymin, xmax, ymax], finite with min < max, got {self.bounds!r}")
+        if max(map(abs, bounds)) > MAX_COORDINATE:
+            raise SceneError(f"'bounds' {list(bounds)} reach {max(map(abs, bounds)):g}, beyond {MAX_COORDINATE:g}: the "
+                             f"planner's tolerances (1e-9) need coordinates within +-{MAX_COORDINATE:g}; move the scene "
+                             f"near the origin or scale it down")
         object.__setattr__(self, "bounds", bounds)
         # Inside an obstacle the distance to it is 0, so with clearance 0 every path through one would pass.
         object.__setattr__(self, "clearance", _positive(self.clearance, "'clearance'"))
