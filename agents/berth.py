@@ -80,6 +80,10 @@ def plot(rows: list[dict], path: Path, suite: str) -> None:
         s = np.array([np.mean(r["success"]) * 100 for r in mine])
         ax.errorbar(t, s, xerr=[np.std(r["time_ratio"]) for r in mine], yerr=[np.std(r["success"]) * 100 for r in mine],
                     marker=marker, capsize=3, label=agent if agent == "tracker" else f"{agent} (seeds' mean ± std)")
+        if agent == "tracker":  # its points sit close together: one label, left to right
+            ax.annotate("margins " + ", ".join(f"{r['margin']:g}" for r in sorted(mine, key=lambda r: r["margin"])) +
+                        " (left to right)", (t.min(), s.min()), textcoords="offset points", xytext=(0, -14), fontsize=8)
+            continue
         for r, x, y in zip(mine, t, s):
             ax.annotate(f"margin {r['margin']:g}", (x, y), textcoords="offset points", xytext=(5, -12), fontsize=8)
     ax.set_xlabel("mean time ratio of the successes (1 = the exact optimum)")

@@ -34,12 +34,3 @@ def register_task(task: Task) -> None:
 
 for _task in list(TASKS.values()):
     register_task(_task)
-
-
-def __getattr__(name: str):
-    """``sweeper_env.Cause`` (``info["cause"]``'s type) without importing the env at package import."""
-    if name == "Cause":
-        from sweeper_env.env.episode import Cause
-
-        return Cause
-    raise AttributeError(f"module 'sweeper_env' has no attribute {name!r}")

@@ -131,15 +131,17 @@ def assert_legal(scene, path, start, goal, heading=None):
     pts = path.sample(0.25)
     assert np.allclose(pts[0], start, atol=1e-9) and np.allclose(pts[-1], goal, atol=1e-9)
     assert min_distance(scene, pts) >= scene.clearance - 1e-6
-    # tangent-continuous with every turn of radius >= 10: curvature of the dense polyline <= 1/10
-    # (chords of a circle overestimate its curvature by (d/2)/sin(d/2), 3e-5 at this spacing)
-    assert max_curvature(pts) <= 1 / scene.min_turn_radius * (1 + 1e-4)
+    # tangent-continuous with every turn of radius >= the scene's: curvature of the dense polyline <= 1/r
+    # (chords of a circle overestimate its curvature by (d/2)/sin(d/2), d the angle a chord spans: 3e-5 for
+    # r = 10 at this spacing, 3e-4 for r = 3)
+    d = 0.25 / scene.min_turn_radius
+    assert max_curvature(pts) <= 1 / scene.min_turn_radius * (d / 2) / math.sin(d / 2) * (1 + 1e-4)
     x0, y0, x1, y1 = scene.bounds
     assert pts[:, 0].min() >= x0 - 1e-9 and pts[:, 1].min() >= y0 - 1e-9
     assert pts[:, 0].max() <= x1 + 1e-9 and pts[:, 1].max() <= y1 + 1e-9
-    if heading is not None:
-        d = pts[1] - pts[0]
-        assert abs(math.remainder(math.atan2(d[1], d[0]) - heading, 2 * math.pi)) < 0.02
+    if heading is not None:  # the first chord turns from the heading by up to half the angle it spans
+        first = pts[1] - pts[0]
+        assert abs(math.remainder(math.atan2(first[1], first[0]) - heading, 2 * math.pi)) < d / 2 + 0.0075
 
 
 def legal_time(path, v0=5.0):

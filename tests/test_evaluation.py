@@ -123,3 +123,30 @@ def test_a_stored_step_limit_ends_episodes_with_the_envs_summary():
     summary, trajectories, _ = run_evaluation("tracker", "O-A", 1, None, "default", 0, {"max_episode_steps": 7})
     assert summary["timeouts"] == 1 and summary["per_episode"][0]["cause"] == "time_limit"
     assert len(trajectories[0]) == 8 and summary["min_clearance"] >= 10  # start + 7 steps; the summary's clearance
+
+
+def test_berth_pools_seeds_by_margin_and_refuses_a_malformed_spec(tmp_path, capsys):
+    import json
+
+    from agents import berth
+
+    files = []
+    for k, (success, ratio) in enumerate([(0.9, 1.08), (0.8, 1.10), (0.95, 1.06)]):
+        f = tmp_path / f"s{k}.json"
+        f.write_text(json.dumps({"success_rate": success, "time_ratio_mean": ratio}))
+        files.append(f)
+    rows = berth.learned_rows([f"0:{files[0]}", f"0:{files[1]}", f"1.0:{files[2]}"])
+    assert [(r["margin"], r["seeds"]) for r in rows] == [(0.0, 2), (1.0, 1)]
+    assert rows[0]["success"] == [0.9, 0.8] and rows[1]["time_ratio"] == [1.06]
+    table = berth.format_rows(rows)
+    assert "| ppo | 0 | 2 | 85.0 ± 5.0 % | 1.0900 ± 0.0100 |" in table
+    for bad in (str(files[0]), f"wide:{files[0]}", "1.0:"):
+        with pytest.raises(ValueError, match="MARGIN:FILE"):
+            berth.learned_rows([bad])
+    # the command line refuses before running any episode, and writes nothing
+    assert berth.main(["--margins", "--ppo", "x.json", "--json", str(tmp_path / "out.json")]) == 2
+    assert "MARGIN:FILE" in capsys.readouterr().err and not (tmp_path / "out.json").exists()
+    assert berth.main(["--margins", "--ppo", f"1:{files[2]}", "--json", str(tmp_path / "out.json"),
+                       "--plot", str(tmp_path / "out.png")]) == 0
+    assert json.loads((tmp_path / "out.json").read_text())["rows"][0]["margin"] == 1.0
+    assert (tmp_path / "out.png").stat().st_size > 0

@@ -278,3 +278,78 @@ def test_random_cache_damage_is_recomputed(entry, data):
         assert legal_time(path) == pytest.approx(result["time"], rel=1e-9)
     assert all(str(file) in str(w.message) for w in caught if issubclass(w.category, optimum.CacheWarning))
 
+
+
+# -- the core's config and the info schema ------------------------------------------------------------
+
+config_kwargs = with_unknown_key(st.fixed_dictionaries({}, optional={
+    "task": mostly(st.sampled_from(["O-A", "O-B", "random"]), st.just("O-D")),
+    "obs_mode": mostly(st.sampled_from(["flat", "dict", "goal"]), st.just("pixels")),
+    "control_period": mostly(st.floats(0.05, 3)),
+    "near_penalty": mostly(st.floats(0, 5)),
+    "near_margin": mostly(st.floats(0.1, 20), st.floats(-5, 0)),
+    "safety_margin": mostly(st.floats(0, 3), st.floats(-5, -0.01)),
+    "route_hint": mostly(st.booleans(), st.just("on")),
+    "max_episode_steps": mostly(st.one_of(st.none(), st.integers(1, 50)), st.sampled_from([0, -3, 2.5])),
+    "field_spacing": mostly(st.sampled_from([8.0, 16.0]), st.sampled_from([0.0, 1e-3, -4.0])),
+}))
+
+
+@settings(FUZZ, max_examples=200)
+@given(config_kwargs)
+def test_random_configs_are_refused_by_name_or_equal_to_themselves(kwargs):
+    from sweeper_env.env.config import EnvConfig
+
+    try:
+        config = EnvConfig.from_kwargs(**kwargs)
+    except Exception as exc:  # noqa: BLE001
+        refused(exc)
+        event("config refused")
+        return
+    # one validated value object: built again from its own options it is equal (and hashes alike)
+    again = config.replace()
+    assert again == config and hash(again) == hash(config)
+    event("config built")
+
+
+def _kinds(info: dict) -> dict:
+    """Each info entry's kind: numbers only (no text, no None, no NaN), so batching clients can stack them."""
+    out = {}
+    for key, value in info.items():
+        a = np.asarray(value)
+        assert a.dtype.kind in "biuf", f"{key}: {value!r} is not a number"
+        assert np.isfinite(a.astype(float)).all(), f"{key}: {value!r}"
+        out[key] = (a.dtype.kind if a.dtype.kind != "b" else "b", a.shape)
+    return out
+
+
+@settings(FUZZ, max_examples=60)
+@given(config_kwargs, st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=1, max_size=30),
+       st.integers(0, 2**16))
+def test_every_info_has_the_same_keys_and_kinds_single_and_vector(kwargs, actions, seed):
+    from sweeper_env.env.core import info_keys
+    from sweeper_env.env.vector import SweeperVectorEnv
+
+    try:
+        env = SweeperEnv(**kwargs)
+        _, info = env.reset(seed=seed)
+    except Exception as exc:  # noqa: BLE001
+        refused(exc)
+        return
+    expected = list(info_keys()) + (["penalty"] if env.config.obs_mode == "goal" else [])
+    assert list(info) == expected
+    kinds = _kinds(info)
+    venv = SweeperVectorEnv(2, **kwargs)
+    _, vinfo = venv.reset(seed=seed)
+    assert {k for k in vinfo if not k.startswith("_")} == set(expected)
+    for a in actions:
+        _, _, terminated, truncated, info = env.step(np.array(a))
+        assert list(info) == expected and _kinds(info) == kinds  # the same keys, with the same kinds
+        _, _, _, _, vinfo = venv.step(np.array([a, a]))
+        assert {k for k in vinfo if not k.startswith("_")} == set(expected)
+        assert all(vinfo[f"_{k}"].all() for k in expected)  # every sub-env has every key at every step
+        if terminated or truncated:
+            event(f"ended: {info['cause']}")
+            break
+    env.close()
+    venv.close()

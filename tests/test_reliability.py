@@ -146,7 +146,7 @@ def test_one_obstacle_scene_is_planned_around():
     (["--kinds", "shortest,bogus"], r"unknown --kinds \['bogus'\]"),
     (["--tasks", "O-A-A", "--kinds", "shortest"], "waypoints 1 and 2 coincide"),
     (["--from", "20,20", "--to", "300,300", "--tasks", "O-B"], "leave out --tasks"),
-    (["--tasks", "O-A", "--kinds", "shortest", "--plot", "/nonexistent/x.png"], "cannot write --plot"),
+    (["--tasks", "O-A", "--kinds", "shortest", "--plot", "/nonexistent/x.png"], "--plot /nonexistent/x.png: the folder /nonexistent does not exist"),
     (["--heading", "nan"], "argument --heading: expected a finite heading"),
     (["--from", "inf,2", "--to", "3,4"], "argument --from: expected two finite numbers"),
 ])

@@ -70,9 +70,7 @@ CODE_MODULES = ("planner/*.py", "kernels/*.py", "scene/*.py", "geometry.py", "pi
 @lru_cache(maxsize=1)
 def _code_key() -> str:
     """Hash of the sources of :data:`CODE_MODULES`, so that a changed planner never reads an old answer."""
-    import sweeper_env
-
-    root = FilePath(sweeper_env.__file__).parent
+    root = FilePath(__file__).resolve().parent.parent  # the sweeper_env package
     digest = hashlib.sha256()
     for file in sorted({f for pattern in CODE_MODULES for f in root.glob(pattern)}):
         digest.update(str(file.relative_to(root)).encode() + b"\0" + file.read_bytes())

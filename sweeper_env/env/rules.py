@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from sweeper_env import geometry, kernels
+from sweeper_env import geometry
 from sweeper_env.robot import ROLLOVER_GAIN, ROLLOVER_OFFSET, integrate_batch, speed_limit
 
 #: A curvature action smaller than this is straight: radii beyond 10 / STRAIGHT = 1e7 would only be float

@@ -122,7 +122,7 @@ class SweeperEnv(gym.Env):
     | `stage`, `is_success` | targets reached so far; whether the episode ended at the goal |
     | `reward_time`, `reward_shaping`, `reward_near`, `reward_penalty` | this step's reward terms, flat as MuJoCo's `reward_ctrl` (zeros at reset; an appended term adds its own) |
     | `start`, `start_heading`, `goal`, `start_distance` | the episode's start, heading, goal and shortest heading-free distance |
-    | `cause` | a `sweeper_env.Cause`, an int: `NONE` (0) while the episode goes on, then `GOAL`, `COLLISION`, `ROLLOVER`, `OUT_OF_BOUNDS` or `TIME_LIMIT` (`str(cause)`: `"goal"`, ...) |
+    | `cause` | a `sweeper_env.env.Cause`, an int: `NONE` (0) while the episode goes on, then `GOAL`, `COLLISION`, `ROLLOVER`, `OUT_OF_BOUNDS` or `TIME_LIMIT` (`str(cause)`: `"goal"`, ...) |
     | `path_length`, `path_time`, `min_clearance`, `total_cost` | the episode's figures so far (its summary at the end) |
     | `optimal_length`, `optimal_time`, `length_ratio`, `time_ratio` | against the exact optimum for the episode's start, heading and goal: at a success; `-1.0` before and for a failure |
 
