@@ -5,7 +5,8 @@ Each library trains PPO on ``sweeper_env/SweeperOA-v0`` for ``--steps`` environm
 library's own defaults otherwise) in a fresh subprocess, once with torch's default threads and once with one
 (``torch.set_num_threads(1)``, the Zoo's ``--num-threads 1``), and the env steps per second of the whole
 run are printed. On a small machine the default (one thread per core inside every tiny matrix product)
-is several times slower: that is the figure behind every recipe's thread setting in docs/trainers.md.
+is slower: that is the figure behind every recipe's thread setting in docs/trainers.md. The figures time
+the training call only (imports and set-up aside), except the Zoo's, which is its whole command.
 Libraries that are not installed are skipped (the ``clients``, ``zoo`` and ``skrl`` extras).
 """
 
@@ -23,14 +24,19 @@ import time
 ENV_ID = "sweeper_env/SweeperOA-v0"
 
 SB3 = """
+import time
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 import sweeper_env
 env = make_vec_env("{env}", n_envs=4, seed=0)
-PPO("MlpPolicy", env, n_steps=512, batch_size=256, seed=0, device="cpu").learn({steps})
+model = PPO("MlpPolicy", env, n_steps=512, batch_size=256, seed=0, device="cpu")
+t = time.perf_counter()
+model.learn({steps})
+print("SPS", {steps} / (time.perf_counter() - t))
 """
 
 SKRL = """
+import time
 import gymnasium as gym, numpy as np, torch
 import sweeper_env
 from skrl.agents.torch.ppo import PPO, PPO_CFG
@@ -50,27 +56,37 @@ probe = {{"observations": torch.as_tensor(np.stack([raw.single_observation_space
 models["policy"].act(probe, role="policy")  # builds skrl's lazy layers
 agent = PPO(models=models, memory=RandomMemory(memory_size=512, num_envs=env.num_envs, device=env.device),
             cfg=PPO_CFG(rollouts=512, mini_batches=8, learning_epochs=10), **spaces)
-SequentialTrainer(env=env, agents=agent, cfg={{"timesteps": {steps} // 4, "headless": True,
-                                              "disable_progressbar": True}}).train()
+trainer = SequentialTrainer(env=env, agents=agent, cfg={{"timesteps": {steps} // 4, "headless": True,
+                                                        "disable_progressbar": True}})
+t = time.perf_counter()
+trainer.train()
+print("SPS", {steps} / (time.perf_counter() - t))
 """
 
 TIANSHOU = """
+import time
 from tianshou.highlevel.config import OnPolicyTrainingConfig
 from tianshou.highlevel.env import EnvFactoryRegistered, VectorEnvType
 from tianshou.highlevel.experiment import ExperimentConfig, PPOExperimentBuilder
 import sweeper_env
 factory = EnvFactoryRegistered(task="{env}", venv_type=VectorEnvType.DUMMY)
-PPOExperimentBuilder(factory, ExperimentConfig(seed=0, device="cpu", watch=False, persistence_enabled=False,
-                                               log_file_enabled=False),
-                     OnPolicyTrainingConfig(max_epochs=1, epoch_num_steps={steps}, num_training_envs=4,
-                                            num_test_envs=1, test_step_num_episodes=1,
-                                            collection_step_num_env_steps=512, batch_size=256)).build().run()
+experiment = PPOExperimentBuilder(
+    factory, ExperimentConfig(seed=0, device="cpu", watch=False, persistence_enabled=False, log_file_enabled=False),
+    OnPolicyTrainingConfig(max_epochs=1, epoch_num_steps={steps}, num_training_envs=4, num_test_envs=1,
+                           test_step_num_episodes=1, collection_step_num_env_steps=512, batch_size=256)).build()
+t = time.perf_counter()
+experiment.run()
+print("SPS", {steps} / (time.perf_counter() - t))
 """
 
 TORCHRL = """
+import time
 import torch
 from tensordict.nn import NormalParamExtractor, TensorDictModule
-from torchrl.collectors import SyncDataCollector
+try:
+    from torchrl.collectors import Collector
+except ImportError:  # TorchRL before 0.11
+    from torchrl.collectors import SyncDataCollector as Collector
 from torchrl.envs import GymEnv
 from torchrl.modules import ProbabilisticActor, TanhNormal
 from torchrl.objectives import ClipPPOLoss
@@ -87,7 +103,8 @@ if __name__ == "__main__":
     loss = ClipPPOLoss(actor, critic)
     gae = GAE(gamma=0.99, lmbda=0.95, value_network=critic)
     opt = torch.optim.Adam(loss.parameters(), lr=3e-4)
-    collector = SyncDataCollector(env, actor, frames_per_batch=2048, total_frames={steps})
+    collector = Collector(env, actor, frames_per_batch=2048, total_frames={steps})
+    t = time.perf_counter()
     for batch in collector:
         with torch.no_grad():
             gae(batch)
@@ -97,15 +114,20 @@ if __name__ == "__main__":
                 out = loss(flat[idx])
                 total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 opt.zero_grad(); total.backward(); opt.step()
+    print("SPS", {steps} / (time.perf_counter() - t))
     collector.shutdown(); env.close()
 """
+
+#: The loading process of --loaded: small dense linear algebra on numpy's default threads, forever.
+LOADER = "import numpy as np\nrng = np.random.default_rng(0)\nwhile True:\n    np.linalg.svd(rng.random((300, 300)))\n"
 
 LIBRARIES = {"sb3": ("stable_baselines3", SB3), "skrl": ("skrl", SKRL), "tianshou": ("tianshou", TIANSHOU),
              "torchrl": ("torchrl", TORCHRL), "zoo": ("rl_zoo3", None)}
 
 
 def run(name: str, steps: int, one_thread: bool) -> float:
-    """Env steps per second of a fresh process training ``name`` for ``steps`` steps."""
+    """Env steps per second of ``name`` training for ``steps`` steps in a fresh process (the training only:
+    imports and set-up left out; the Zoo's whole run, as it prints no timing of its own)."""
     module, script = LIBRARIES[name]
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     with tempfile.TemporaryDirectory() as tmp:
@@ -122,7 +144,8 @@ def run(name: str, steps: int, one_thread: bool) -> float:
         wall = time.perf_counter() - t
     if done.returncode != 0:
         raise RuntimeError(f"{name} failed:\n{done.stderr[-2000:]}")
-    return steps / wall
+    said = [line.split()[1] for line in done.stdout.splitlines() if line.startswith("SPS ")]
+    return float(said[-1]) if said else steps / wall
 
 
 def main(argv=None) -> int:
@@ -130,13 +153,20 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=8192)
     ap.add_argument("--only", default=",".join(LIBRARIES), help="comma-separated: " + ",".join(LIBRARIES))
     ap.add_argument("--json", help="write the figures here")
+    ap.add_argument("--loaded", action="store_true",
+                    help="with a second process loading the machine (numpy's linear algebra on its default threads, "
+                         "as a user's other work would), as training beside other runs does")
     args = ap.parse_args(argv)
     names = [n for n in args.only.split(",") if n]
     unknown = set(names) - set(LIBRARIES)
     if unknown:
         ap.error(f"unknown libraries {sorted(unknown)}; choose from {list(LIBRARIES)}")
     rows = {}
-    print(f"PPO on {ENV_ID}, {args.steps} env steps per run, {os.cpu_count()} CPUs; env steps/s of the whole run")
+    loader = None
+    if args.loaded:
+        loader = subprocess.Popen([sys.executable, "-c", LOADER], stdout=subprocess.DEVNULL)
+    print(f"PPO on {ENV_ID}, {args.steps} env steps per run, {os.cpu_count()} CPUs"
+          f"{', a second process loading the machine' if args.loaded else ''}; env steps/s of training")
     print(f"{'library':<10} {'default threads':>16} {'one thread':>11} {'speed-up':>9}")
     for name in names:
         if importlib.util.find_spec(LIBRARIES[name][0]) is None:
@@ -145,9 +175,11 @@ def main(argv=None) -> int:
         default, one = run(name, args.steps, False), run(name, args.steps, True)
         rows[name] = {"default_threads": default, "one_thread": one}
         print(f"{name:<10} {default:>16.0f} {one:>11.0f} {one / default:>8.1f}x", flush=True)
+    if loader is not None:
+        loader.kill()
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"steps": args.steps, "cpus": os.cpu_count(), "rows": rows}, f, indent=1)
+            json.dump({"steps": args.steps, "cpus": os.cpu_count(), "loaded": args.loaded, "rows": rows}, f, indent=1)
     return 0
 
 
