@@ -175,7 +175,7 @@ def main(argv=None) -> int:
             return 2
         for line in differ:
             warn(f"resuming with other settings (--allow-mismatch): {line}")
-        for key in ("imitation", "imitation_wall_s", "trained_agent"):  # how the first session started, and its cost
+        for key in ("imitation", "imitation_wall_s", "imitation_interrupted", "trained_agent"):  # how the first session started, and its cost
             if stored and key in stored:
                 config[key] = stored[key]
         if differ:
@@ -291,10 +291,18 @@ def main(argv=None) -> int:
             return 2
         if cloned_with.get("episodes", 0) > 0:
             began = time.perf_counter()
-            clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
+            try:
+                clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
+            except KeyboardInterrupt:  # Ctrl-C while cloning (21-80 min on the random task): keep what it learnt
+                config["imitation_interrupted"] = True
             config["imitation_wall_s"] = time.perf_counter() - began
     out.mkdir(parents=True, exist_ok=True)
     atomic(out / "config.json", lambda f: Path(f).write_text(json.dumps(config, indent=1, default=repr)))
+    if config.get("imitation_interrupted") and not args.resume:
+        saved = save_state(model, out, ckpt_dir)
+        print(f"SIGINT during the imitation warm start: saved the policy cloned so far ({', '.join(saved)}) in "
+              f"{out}; PPO goes on from it with: python train.py --out {out} --resume", file=sys.stderr)
+        return SIGNAL_EXIT[signal.SIGINT]
 
     earlier = 0.0  # learning seconds of the sessions before this one (from the curve's last kept point)
     if args.resume:

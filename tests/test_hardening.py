@@ -366,3 +366,31 @@ def test_a_folder_of_a_run_that_died_before_its_first_checkpoint_is_refused_not_
     assert _curve_steps(run) == [0]  # untouched
     code, _, err = finish(train("--out", str(run), "--timesteps", "1024", "--resume"))
     assert code == 2 and "no checkpoint" in err
+
+
+def test_ctrl_c_during_the_imitation_saves_the_clone_and_resume_goes_on_from_it(tmp_path):
+    """Ctrl-C during the warm start (21-80 min on the random task) gave a raw traceback and saved nothing."""
+    import signal
+
+    run = tmp_path / "run"
+    root = Path(__file__).resolve().parent.parent
+    cmd = [sys.executable, str(root / "train.py"), "--task", "O-A", "--n-envs", "2", "--eval-episodes", "1",
+           "--eval-freq", "1024", "--checkpoint-freq", "1024", "--no-progress", "--no-tracker", "--out", str(run),
+           "--timesteps", "1024"]
+    proc = subprocess.Popen(cmd + ["--imitation", "episodes:3", "dagger_rounds:200", "dagger_episodes:1"], cwd=root,
+                            text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    for line in proc.stdout:  # the first cloning is done; the DAgger rounds go on for minutes
+        if "behaviour cloning of the tracker" in line:
+            break
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-3000:]
+    assert "SIGINT during the imitation warm start: saved the policy cloned so far" in err
+    assert "Traceback" not in err
+    assert (run / "checkpoints" / "rl_model_0_steps.zip").exists() and (run / "model.zip").exists()
+    assert json.loads((run / "config.json").read_text())["imitation_interrupted"] is True
+    done = subprocess.run(cmd + ["--resume"], cwd=root, text=True, capture_output=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "from step 0" in done.stdout and "DAgger" not in done.stdout  # PPO from the clone, no new cloning
+    assert json.loads((run / "evaluation.json").read_text())["timesteps"] >= 1024
+    assert json.loads((run / "config.json").read_text())["imitation_interrupted"] is True
