@@ -175,7 +175,8 @@ def main(argv=None) -> int:
             return 2
         for line in differ:
             warn(f"resuming with other settings (--allow-mismatch): {line}")
-        for key in ("imitation", "imitation_wall_s", "imitation_interrupted", "trained_agent"):  # how the first session started, and its cost
+        # how the first session started, and its cost
+        for key in ("imitation", "imitation_wall_s", "imitation_interrupted", "trained_agent"):
             if stored and key in stored:
                 config[key] = stored[key]
         if differ:

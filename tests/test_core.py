@@ -158,7 +158,7 @@ def test_cause_codes_name_every_ending_and_the_loops_use_the_same():
     assert str(Cause(0)) == "" and {str(c) for c in Cause if c} == {"goal", "collision", "rollover", "out_of_bounds",
                                                                      "time_limit"}
     assert all(c == str(c) and Cause.of(str(c)) is c and Cause.of(int(c)) is c for c in Cause)
-    assert Cause.GOAL != "collision" and f"{Cause.TIME_LIMIT}" == "time_limit"
+    assert Cause.GOAL != "collision" and f"{Cause.TIME_LIMIT}" == "time_limit" and f"{Cause.GOAL:>5}" == " goal"
     with pytest.raises(ValueError, match="unknown cause 'crash'"):
         Cause.of("crash")
     for name in ("GOES_ON", "GOAL", "COLLISION", "ROLLOVER", "OUT_OF_BOUNDS", "TIME_LIMIT"):

@@ -159,7 +159,8 @@ class Cause(IntEnum):
     def __str__(self) -> str:
         return "" if self is Cause.NONE else self.name.lower()
 
-    __format__ = object.__format__  # f"{cause}" is str(cause)
+    def __format__(self, spec: str) -> str:  # f"{cause:>10}" formats its name
+        return format(str(self), spec)
 
     def __eq__(self, other) -> bool:
         return str(self) == other if isinstance(other, str) else int.__eq__(self, other)

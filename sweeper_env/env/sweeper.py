@@ -11,8 +11,7 @@ from gymnasium import spaces
 
 from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import SweeperCore
-from sweeper_env.env.episode import Cause
-from sweeper_env.env.episode import Episode, RobotState
+from sweeper_env.env.episode import Cause, Episode, RobotState
 from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, route_part
 from sweeper_env.env.rules import STRAIGHT
 from sweeper_env.scene import Scene
