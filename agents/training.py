@@ -292,10 +292,15 @@ def main(argv=None) -> int:
             return 2
         if cloned_with.get("episodes", 0) > 0:
             began = time.perf_counter()
+            # Ctrl-C while cloning (21-80 min on the random task) keeps what it learnt: KeyboardInterrupt even
+            # where SIGINT came in ignored (a background job of a non-interactive shell)
+            previous = signal.signal(signal.SIGINT, signal.default_int_handler)
             try:
                 clone(model, lambda: gym.make(env_id, **args.env_kwargs), seed=args.seed, **imitation)
-            except KeyboardInterrupt:  # Ctrl-C while cloning (21-80 min on the random task): keep what it learnt
+            except KeyboardInterrupt:
                 config["imitation_interrupted"] = True
+            finally:
+                signal.signal(signal.SIGINT, previous)
             config["imitation_wall_s"] = time.perf_counter() - began
     out.mkdir(parents=True, exist_ok=True)
     atomic(out / "config.json", lambda f: Path(f).write_text(json.dumps(config, indent=1, default=repr)))
