@@ -334,9 +334,7 @@ def row_info(batched: dict, i: int) -> dict:
     """Robot ``i``'s info out of the core's batched one, as Python values (arrays for points)."""
     out = {}
     for key, value in batched.items():
-        if isinstance(value, dict):
-            out[key] = {k: float(v[i]) for k, v in value.items()}
-        elif value.ndim > 1:
+        if value.ndim > 1:
             out[key] = value[i].copy()
         else:
             out[key] = value[i].item() if value.dtype != object else value[i]

@@ -193,18 +193,15 @@ class _SubEnv:
 
 
 def _take(infos: dict, rows: np.ndarray) -> dict:
-    """The entries of sub-envs ``rows`` of batched ``infos`` (nested dicts too; masks and final_* left out)."""
-    return {k: (_take(v, rows) if isinstance(v, dict) else v[rows]) for k, v in infos.items()
+    """The entries of sub-envs ``rows`` of batched ``infos`` (flat: masks and final_* left out)."""
+    return {k: v[rows] for k, v in infos.items()
             if not k.startswith("_") and not k.startswith("final_")}
 
 
 def _put(infos: dict, values: dict, rows: np.ndarray) -> None:
-    """Write batched ``values`` of sub-envs ``rows`` into ``infos`` (nested dicts too)."""
+    """Write batched ``values`` (flat, as the core's infos are) of sub-envs ``rows`` into ``infos``."""
     for key, value in values.items():
-        if isinstance(value, dict):
-            _put(infos[key], value, rows)
-        else:
-            infos[key][rows] = value
+        infos[key][rows] = value
 
 
 def _with_masks(values: dict, rows, n: int) -> dict:
