@@ -20,7 +20,9 @@ import numpy as np
 
 from .base import Agent
 from .registry import AGENTS, make_agent
+from .hyper import StoreDict
 from .rollout import rollout
+from .suites import query_options
 from sweeper_env.env.episode import NO_VALUE, Cause
 from sweeper_env.files import PICTURE_SUFFIXES, output_file
 from sweeper_env.planner import PlanningError
@@ -126,8 +128,7 @@ def run_episodes(agent: Agent, env, episodes: int, seed: int = 0, queries: list[
     infos, trajectories = [], []
     plan = queries if queries is not None else [None] * episodes
     for k, query in enumerate(plan):
-        options = None if query is None else {key: np.asarray(v, float) if key != "heading" else float(v)
-                                              for key, v in query.items()}
+        options = None if query is None else query_options(query)
         info, trail = rollout(env, agent, seed + k, options)
         infos.append(info)
         trajectories.append(trail)
@@ -262,6 +263,10 @@ def main(argv=None) -> int:
     ap.add_argument("--start-heading", default="default", choices=["default", "random"],
                     help="the task's own start heading (default; for the fixed tasks the fastest path's) or a seeded "
                     "random legal heading per episode, whatever heading the model was trained with")
+    ap.add_argument("--scene", help="a scene file to run on (any task that names no points of its own: "
+                    "--task random), in place of the CUMCM-2012 scene")
+    ap.add_argument("--env-kwargs", nargs="+", action=StoreDict, default={}, metavar="KEY:VALUE",
+                    help="env options over the model's stored ones (e.g. safety_margin:0 near_penalty:0.5)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the summary here")
     ap.add_argument("--plot", help="draw the trajectories over the analytic path (PNG)")
@@ -277,10 +282,10 @@ def main(argv=None) -> int:
         ap.error(str(exc))
     queries = None
     if args.queries is not None:
-        from .suites import load, validate
+        from .suites import load
 
         try:
-            queries = validate(load(args.queries), args.queries)
+            queries = load(args.queries)
         except ValueError as exc:
             ap.error(str(exc))
     model, stored = None, {}
@@ -310,12 +315,36 @@ def main(argv=None) -> int:
                   f"RL Zoo args.yml): it runs on the default env options, which need not be the ones it was trained "
                   f"with (the speed limiter, the route hint)", file=sys.stderr)
     trained_on = stored.get("env_kwargs", {}).get("task") or stored.get("task")
-    task = args.task or ("random" if queries is not None else None) or trained_on or "O-A"
-    if queries is not None and task != "random":
-        ap.error("--queries gives each episode's start, heading and goal: use it with --task random")
+    from .suites import on_drawn_scenes, validate
+
+    drawn = queries is not None and on_drawn_scenes(queries)
+    task = args.task or (("scenes" if drawn else "random") if queries is not None else None) or trained_on or "O-A"
+    if queries is not None and not TASKS[task].random:
+        ap.error("--queries gives each episode's start, heading and goal: use it with a random task (--task random, "
+                 "or --task scenes for queries on drawn scenes)")
+    if drawn and TASKS[task].scene is None:
+        ap.error(f"{args.queries} names a scene seed per episode: use it with a task of drawn scenes (--task scenes)")
+    if queries is not None and not drawn and TASKS[task].scene is not None:
+        ap.error(f"{args.queries} is on one scene, not on drawn ones: use it with --task random")
+    if args.scene is not None and (not TASKS[task].random or TASKS[task].scene is not None):
+        ap.error("--scene replaces the CUMCM-2012 scene: use it with --task random (fixed tasks name its points, and "
+                 "tasks of drawn scenes draw their own)")
     if trained_on and trained_on != task:
         print(f"note: {model} was trained on {trained_on}; evaluating it on {task}", file=sys.stderr)
     env_kwargs = run_env_kwargs(model) if model is not None else {}
+    env_kwargs.update(args.env_kwargs)
+    if args.scene is not None:
+        from sweeper_env.scene import load_scene
+
+        try:
+            env_kwargs["scene"] = load_scene(args.scene)
+        except ValueError as exc:
+            ap.error(str(exc))
+    if queries is not None:
+        try:
+            validate(queries, args.queries, scene=env_kwargs.get("scene"), scenes=TASKS[task].scene or "random")
+        except ValueError as exc:
+            ap.error(str(exc))
     episodes = len(queries) if queries is not None else args.episodes
     summary, trajs, best = evaluate(args.agent, task, episodes, model, args.start_heading, args.seed,
                                     env_kwargs, queries)

@@ -2,8 +2,10 @@
 
     python -m agents.suites --episodes 200 --seed 2026 --out agents/suites/random-200.json
 
-A suite is a JSON list of ``{"start": [x, y], "heading": rad, "goal": [x, y]}``, drawn from the random
-task's own distribution (``SweeperEnv(task="random")``: legal points at least 50 apart, a heading whose
+    python -m agents.suites --task scenes --scene-seed 1000000 --episodes 200 --seed 2026 --out agents/suites/scenes-200.json
+
+A suite is a JSON list of ``{"start": [x, y], "heading": rad, "goal": [x, y]}`` (on drawn scenes, each entry
+also names its ``scene_seed``), drawn from the random task's own distribution (``SweeperEnv(task="random")``: legal points at least 50 apart, a heading whose
 first 10 units are legal), keeping only queries the planner finds a path for, so that every episode has
 an exact optimum to be measured against.
 """
@@ -15,26 +17,37 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from sweeper_env.env import SweeperEnv
 from sweeper_env.planner import PlanningError, planner_for
+from sweeper_env.scene import HELD_OUT_SEED
+from sweeper_env.tasks import TASKS
 
 SUITES = Path(__file__).parent / "suites"
+#: What a query may hold.
+QUERY_KEYS = ("scene_seed", "start", "heading", "goal")
 
 
-def draw(episodes: int, seed: int, **env_kwargs) -> list[dict]:
-    """``episodes`` seeded random-task queries that have a legal path."""
-    env = SweeperEnv(task="random", **env_kwargs)
-    planner = planner_for(env.scene)
+def draw(episodes: int, seed: int, task: str = "random", scene_seed: int | None = None, **env_kwargs) -> list[dict]:
+    """``episodes`` seeded random-task queries that have a legal path; for a task of drawn scenes
+    (``"scenes"``, ``"scenes-dense"``) query k is on the scene of seed ``scene_seed + k``, which it names."""
+    env = SweeperEnv(task=task, **env_kwargs)
+    drawn = env.config.scenes is not None
+    if drawn and scene_seed is None:
+        raise ValueError(f"task {task!r} draws its scenes: give the first scene seed (--scene-seed)")
     out, k = [], 0
     while len(out) < episodes:
-        points, heading, _ = env.draw_episode(seed=seed + k)
+        options = {"scene_seed": scene_seed + len(out)} if drawn else None
+        points, heading, _ = env.draw_episode(seed=seed + k, options=options)
         k += 1
         try:
-            planner.shortest(points[0], points[1], heading)
+            planner_for(env.unwrapped.scene).shortest(points[0], points[1], heading)
         except PlanningError:
             continue  # the 1 drawn heading in 1,000 with no legal path: no yardstick
-        out.append({"start": [float(v) for v in points[0]], "heading": float(heading),
-                    "goal": [float(v) for v in points[1]]})
+        out.append({**options, **{"start": [float(v) for v in points[0]], "heading": float(heading),
+                                  "goal": [float(v) for v in points[1]]}} if drawn else
+                   {"start": [float(v) for v in points[0]], "heading": float(heading), "goal": [float(v) for v in points[1]]})
     return out
 
 
@@ -66,24 +79,44 @@ def load(path: str | Path) -> list[dict]:
     if not isinstance(data, list) or not data:
         raise ValueError(f"query file {path}: expected a non-empty JSON list of queries")
     for i, q in enumerate(data):
-        if not isinstance(q, dict) or set(q) - {"start", "heading", "goal"} or not {"start", "goal"} <= set(q):
+        if not isinstance(q, dict) or set(q) - set(QUERY_KEYS) or not {"start", "goal"} <= set(q):
             raise ValueError(f"query file {path}: entry {i} must be {{'start': [x, y], 'heading': rad, 'goal': [x, y]}}"
-                             f" ('heading' optional), got {q!r}")
+                             f" ('heading' optional; 'scene_seed' for a scene of a distribution), got {q!r}")
+        seed = q.get("scene_seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+            raise ValueError(f"query file {path}: entry {i}: scene_seed must be a whole number >= 0, got {seed!r}")
+    drawn = {"scene_seed" in q for q in data}
+    if len(drawn) > 1:
+        raise ValueError(f"query file {path}: some entries name a scene_seed and some do not; a suite is on one "
+                         f"scene or on drawn scenes throughout")
     return data
 
 
-def validate(queries: list[dict], source, scene=None) -> list[dict]:
+def on_drawn_scenes(queries: list[dict]) -> bool:
+    """Whether ``queries`` (as :func:`load` returns them) are episodes on drawn scenes (each names its seed)."""
+    return "scene_seed" in queries[0]
+
+
+def query_options(query: dict) -> dict:
+    """A query as the reset options of its episode."""
+    return {key: (int(v) if key == "scene_seed" else float(v) if key == "heading" else np.asarray(v, float))
+            for key, v in query.items()}
+
+
+def validate(queries: list[dict], source, scene=None, scenes="random") -> list[dict]:
     """``queries`` (as :func:`load` returns them) checked before any episode runs: legal start and goal
-    points, a finite heading where given, and a legal path from each start pose; a ValueError naming the
-    file, the entry and the problem otherwise."""
+    points, a finite heading where given, and a legal path from each start pose, on ``scene`` (the CUMCM-2012
+    one by default) or, for an entry that names a ``scene_seed``, on that scene of the distribution ``scenes``;
+    a ValueError naming the file, the entry and the problem otherwise."""
     import math
 
-    from sweeper_env.scene import default_scene
+    from sweeper_env.scene import default_scene, scene_distribution
 
-    scene = scene or default_scene()
-    planner = planner_for(scene)
+    fixed = scene or default_scene()
     for i, q in enumerate(queries):
         where = f"query file {source}: entry {i}"
+        scene = scene_distribution(scenes).draw(q["scene_seed"]) if "scene_seed" in q else fixed
+        planner = planner_for(scene)
         try:
             start = scene.check_point(q["start"], "start")
             goal = scene.check_point(q["goal"], "goal")
@@ -103,12 +136,20 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m agents.suites", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--task", default="random", choices=[name for name, t in TASKS.items() if t.random])
+    ap.add_argument("--scene-seed", type=int, help="the first scene seed, for a task of drawn scenes (held-out "
+                    f"seeds are {HELD_OUT_SEED:,} and above)")
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
-    rows = [json.dumps({"start": [round(v, 6) for v in q["start"]], "heading": round(q["heading"], 9),
-                        "goal": [round(v, 6) for v in q["goal"]]}) for q in draw(args.episodes, args.seed)]
+    try:
+        queries = draw(args.episodes, args.seed, args.task, args.scene_seed)
+    except ValueError as exc:
+        ap.error(str(exc))
+    rows = [json.dumps({**({"scene_seed": q["scene_seed"]} if "scene_seed" in q else {}),
+                        "start": [round(v, 6) for v in q["start"]], "heading": round(q["heading"], 9),
+                        "goal": [round(v, 6) for v in q["goal"]]}) for q in queries]
     args.out.write_text("[\n " + ",\n ".join(rows) + "\n]\n")  # one query a line
     print(f"wrote {args.episodes} queries to {args.out}", file=sys.stderr)
     return 0

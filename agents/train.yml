@@ -22,7 +22,7 @@ sweeper_env/SweeperTour-v0:
     dagger_epochs: 100
 # The generalist: many drawn queries, and DAgger rounds in which the cloned policy drives; the tracker
 # re-plans from wherever the policy drifts to (replan: distance in units), so its labels there are optimal.
-sweeper_env/SweeperRandom-v0:
+sweeper_env/SweeperRandom-v0: &generalist
   imitation:
     episodes: 1000
     noise: 0.15
@@ -33,3 +33,6 @@ sweeper_env/SweeperRandom-v0:
     dagger_rounds: 3
     dagger_episodes: 400
     dagger_epochs: 20
+# drawn scenes: the generalist's cloning and DAgger, its queries drawn on the scenes themselves
+sweeper_env/SweeperScenes-v0: *generalist
+sweeper_env/SweeperScenesDense-v0: *generalist

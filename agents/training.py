@@ -49,7 +49,8 @@ def curve_episodes(task, env_kwargs: dict, count: int = 5, queries: Path | None 
     if task.random or queries is not None:
         from .suites import SUITES, load
 
-        return {"queries": load(queries or SUITES / "random-train-30.json")}
+        default = f"{task.name}-train-30.json" if task.scene is not None else "random-train-30.json"
+        return {"queries": load(queries or SUITES / default)}
     from sweeper_env.env import SweeperEnv
 
     drawer = SweeperEnv(**{**env_kwargs, "start_heading": "random"})
@@ -214,7 +215,13 @@ def main(argv=None) -> int:
         try:
             from .suites import validate
 
-            validate(load(args.curve_queries), args.curve_queries)
+            from .suites import on_drawn_scenes
+
+            curve = load(args.curve_queries)
+            if on_drawn_scenes(curve) != (task.scene is not None):
+                raise ValueError(f"{args.curve_queries} is {'on drawn scenes' if on_drawn_scenes(curve) else 'on one scene'}, "
+                                 f"task {task.name} {'draws its scenes' if task.scene else 'is on one scene'}")
+            validate(curve, args.curve_queries, scenes=task.scene or "random")
         except ValueError as exc:
             print(f"error: --curve-queries: {exc}", file=sys.stderr)
             return 2
@@ -348,7 +355,7 @@ def main(argv=None) -> int:
     rows, runs = [], {}
     # judged by the task's rule: a training-only stricter one (safety_margin) is left out
     eval_kwargs = {k: v for k, v in ev.judged_kwargs(env_kwargs).items() if k != "task"}
-    task_name = args.task if not task.random else "random"
+    task_name = args.task
     # the run's own start heading: a run trained on random headings is judged on random headings
     heading = "default" if env_kwargs.get("start_heading") is None else env_kwargs["start_heading"]
     summary, trajs, optimum_info = ev.evaluate(args.algo, task_name, args.eval_episodes, chosen, heading, args.seed,

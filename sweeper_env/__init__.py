@@ -2,7 +2,8 @@
 
 Importing the package registers ``sweeper_env/Sweeper-v0`` (every option free, the strict rules by default)
 and one id per task with the configuration the shipped agents were trained with (the speed limiter on):
-``sweeper_env/SweeperOA-v0``, ``SweeperOB-v0``, ``SweeperOC-v0``, ``SweeperTour-v0``, ``SweeperRandom-v0``;
+``sweeper_env/SweeperOA-v0``, ``SweeperOB-v0``, ``SweeperOC-v0``, ``SweeperTour-v0``, ``SweeperRandom-v0``, and
+``SweeperScenes-v0`` and ``SweeperScenesDense-v0`` (a new seeded scene at every reset);
 each also makes a native vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 """
 
@@ -13,8 +14,9 @@ from sweeper_env.tasks import TASKS, Task
 __version__ = "0.2.0"
 
 ENTRY_POINT = "sweeper_env.env.sweeper:SweeperEnv"
-#: ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``: N robots in one numpy pass.
-VECTOR_ENTRY_POINT = "sweeper_env.env.vector:SweeperVectorEnv"
+#: ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``: N robots in one numpy pass (one
+#: SweeperEnv per sub-env under a scene distribution).
+VECTOR_ENTRY_POINT = "sweeper_env.env.vector:make_vector_env"
 
 register(id="sweeper_env/Sweeper-v0", entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT)
 

@@ -1,7 +1,8 @@
 """The task registry: every task id, what it asks of the robot, and the Gymnasium id registered for it.
 
 A task is either a fixed sequence of the scene's named points (``"O-A"``: from O to A; ``"O-A-B-C-O"``: the
-tour, waypoints in order) or ``"random"`` (start, heading and goal drawn at every reset). This is the one
+tour, waypoints in order) or random (start, heading and goal drawn at every reset: ``"random"`` on the CUMCM-2012 scene, ``"scenes"``
+and ``"scenes-dense"`` on a new seeded scene at every reset as well). This is the one
 list of tasks; the planner's table, the environment, train.py and the evaluation all read it.
 """
 
@@ -26,6 +27,9 @@ class Task:
     name: str
     points: tuple[str, ...]
     env_id: str
+    #: the scene distribution its episodes draw their scenes from (``"random"``: a new map every episode);
+    #: None: the env's ``scene`` (the CUMCM-2012 scene by default)
+    scene: str | None = None
 
     @property
     def random(self) -> bool:
@@ -40,6 +44,8 @@ TASKS: dict[str, Task] = {
         Task("O-C", ("O", "C"), "sweeper_env/SweeperOC-v0"),
         Task("O-A-B-C-O", ("O", "A", "B", "C", "O"), "sweeper_env/SweeperTour-v0"),
         Task("random", (), "sweeper_env/SweeperRandom-v0"),
+        Task("scenes", (), "sweeper_env/SweeperScenes-v0", scene="random"),
+        Task("scenes-dense", (), "sweeper_env/SweeperScenesDense-v0", scene="random-dense"),
     )
 }
 #: The paper's four tasks (fixed points), in the order the tables print them.

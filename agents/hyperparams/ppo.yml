@@ -36,3 +36,13 @@ sweeper_env/SweeperRandom-v0:
   learning_rate: 3.0e-5
   target_kl: 0.02
   policy_kwargs: "dict(net_arch=[256, 256])"
+# A new scene every episode: the generalist's settings (fine-tuning random.zip is the shipped recipe:
+# docs/results/scenes.md).
+sweeper_env/SweeperScenes-v0: &scenes
+  <<: *default
+  n_timesteps: 1000000
+  n_envs: 16
+  learning_rate: 3.0e-5
+  target_kl: 0.02
+  policy_kwargs: "dict(net_arch=[256, 256])"
+sweeper_env/SweeperScenesDense-v0: *scenes

@@ -26,3 +26,9 @@ sweeper_env/SweeperTour-v0:
 sweeper_env/SweeperRandom-v0:
   <<: *default
   n_timesteps: 2000000
+sweeper_env/SweeperScenes-v0:
+  <<: *default
+  n_timesteps: 2000000
+sweeper_env/SweeperScenesDense-v0:
+  <<: *default
+  n_timesteps: 2000000

@@ -8,6 +8,7 @@ allowance, the collision limit). A bad value is refused here, by name, before an
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
@@ -16,7 +17,7 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from sweeper_env.robot import speed_limit
-from sweeper_env.scene import Scene, default_scene, load_scene
+from sweeper_env.scene import SCENE_DISTRIBUTIONS, Scene, SceneDistribution, default_scene, load_scene, scene_distribution
 from sweeper_env.tasks import Task, get_task
 
 #: Starts and goals of the random task are at least this far apart.
@@ -32,7 +33,8 @@ class EnvConfig:
     """Every option of the env, validated (the names, defaults and meanings of ``SweeperEnv``'s table)."""
 
     task: str = "O-A"
-    scene: Scene | str | FilePath | None = None
+    scene: Scene | SceneDistribution | str | FilePath | None = None
+    scene_params: dict | None = None
     obs_mode: str = "flat"
     render_mode: str | None = None
     control_period: float = 0.5
@@ -55,6 +57,9 @@ class EnvConfig:
     route_hint: bool = False
     #: derived in __post_init__ (not options)
     task_spec: Task = field(init=False, repr=False, compare=False)
+    #: the scene distribution a reset draws from (None: the one scene of ``scene``, always); ``scene`` is then
+    #: the distribution's template (its bounds, clearance and robot, no obstacles) until a core takes a drawn one
+    scenes: SceneDistribution | None = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         set_ = object.__setattr__  # a frozen dataclass normalises its own fields once, here
@@ -96,10 +101,27 @@ class EnvConfig:
         m = self.max_episode_steps
         if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
             raise ValueError(f"max_episode_steps must be None or a positive integer, got {m!r}")
-        scene = load_scene(self.scene) if isinstance(self.scene, (str, FilePath)) else (self.scene or default_scene())
+        scene = self.scene if self.scene is not None else self.task_spec.scene
+        scenes = None
+        if isinstance(scene, SceneDistribution) or (isinstance(scene, str) and scene in SCENE_DISTRIBUTIONS):
+            scenes = scene_distribution(scene)
+            if self.scene_params is not None:
+                scenes = scene_distribution({**{f.name: getattr(scenes, f.name) for f in dataclasses.fields(scenes)},
+                                             **dict(self.scene_params)})
+            scene = scenes.template()
+        elif self.scene_params is not None:
+            raise ValueError(f"scene_params are the parameters of a scene distribution; give scene='random' (or one of "
+                             f"{list(SCENE_DISTRIBUTIONS)}) with them, not scene={self.scene!r}")
+        else:
+            scene = load_scene(scene) if isinstance(scene, (str, FilePath)) else (scene or default_scene())
         if not isinstance(scene, Scene):
-            raise ValueError(f"scene must be a Scene, a scene file path or None, got {type(self.scene).__name__}")
+            raise ValueError(f"scene must be a Scene, a scene file path, a scene distribution ({list(SCENE_DISTRIBUTIONS)} "
+                             f"or a SceneDistribution) or None, got {type(self.scene).__name__}")
         set_(self, "scene", scene)
+        set_(self, "scenes", scenes)
+        if scenes is not None and not self.task_spec.random:
+            raise ValueError(f"task {self.task!r} visits named points, which a drawn scene does not have; a scene "
+                             f"distribution takes a random task (task='random')")
         x0, y0, x1, y1 = scene.bounds
         points = (math.ceil((x1 - x0) / self.field_spacing) + 1) * (math.ceil((y1 - y0) / self.field_spacing) + 1)
         if points > MAX_FIELD_POINTS:  # the shaping grid's tables take tens of bytes per point and circle
@@ -125,9 +147,18 @@ class EnvConfig:
             raise TypeError(f"unknown env option(s) {unknown}; the options are {option_names()}")
         return cls(**kwargs)
 
+    def for_scene(self, scene: Scene) -> "EnvConfig":
+        """This config with a drawn ``scene`` of its distribution in place of the template (nothing else changes:
+        a distribution's scenes share the template's bounds, clearance and robot, so every derived constant holds)."""
+        cfg = copy.copy(self)
+        object.__setattr__(cfg, "scene", scene)
+        return cfg
+
     def replace(self, **changes) -> "EnvConfig":
         """A copy with ``changes`` (validated again)."""
         kwargs = {name: getattr(self, name) for name in option_names()}
+        if self.scenes is not None:  # the distribution, its parameters already in it (not the template scene)
+            kwargs.update(scene=self.scenes, scene_params=None)
         return EnvConfig.from_kwargs(**{**kwargs, **changes})
 
     # -- derived constants ------------------------------------------------------------------------------

@@ -36,7 +36,7 @@ GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = tuple(Cause)
 #: the goal layout adds ``penalty``). Figures that do not exist yet are :data:`~sweeper_env.env.episode.NO_VALUE`,
 #: and ``cause`` is ``Cause.NONE`` (0) while the episode goes on.
 INFO_KEYS = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage",
-             "is_success", "start", "start_heading", "goal", "start_distance", "cause", "path_length",
+             "is_success", "start", "start_heading", "goal", "start_distance", "scene_seed", "cause", "path_length",
              "path_time", "min_clearance", "total_cost", "optimal_length", "optimal_time", "length_ratio", "time_ratio")
 #: The core's names for rows of its packed state.
 _ROW_NAMES = ("x", "y", "heading", "speed", "curvature", "time", "distance", "cost", "here", "min_clearance", "potential",
@@ -126,6 +126,8 @@ class SweeperCore:
         # each episode's start, start heading, goal and start distance, for the infos
         self.start_xy, self.goal_xy = np.zeros((n, 2)), np.zeros((n, 2))
         self.start_heading, self.start_distance = np.zeros(n), np.zeros(n)
+        #: the seed of each robot's scene, drawn from a scene distribution (-1: the config's one scene)
+        self.scene_seed = np.full(n, -1, np.int64)
         self.aimed = np.zeros((n, 2))
         self.episodes: list[Episode | None] = [None] * n
         self.rows = PotentialRows(self.sampler.departures, n, t, route=config.route_hint)
@@ -211,6 +213,7 @@ class SweeperCore:
             **{f"reward_{t.name}": (s.terms[t.name][rows] if s is not None else zeros.copy()) for t in REWARD_TERMS},
             "start": self.start_xy[rows].copy(), "start_heading": self.start_heading[rows].copy(),
             "goal": self.goal_xy[rows].copy(), "start_distance": self.start_distance[rows].copy(),
+            "scene_seed": self.scene_seed[rows].copy(),
             "cause": np.array([Cause.NONE] * n, dtype=object), "path_length": self.distance[rows].copy(),
             "path_time": self.time[rows].copy(), "min_clearance": self.min_clearance[rows].copy(),
             "total_cost": self.cost[rows].copy(), "optimal_length": never.copy(), "optimal_time": never.copy(),

@@ -248,12 +248,14 @@ def _fastest_computed(scene: Scene, points: tuple, heading: float | None) -> dic
     file = folder / f"fastest-{key}.json" if folder else None
     if file is not None and (payload := _load(file, key, query, scene)) is not None:
         return payload
-    started = time.perf_counter()
     what = f"{'tour' if len(points) > 2 else 'path'} through {[tuple(round(c, 1) for c in p) for p in points]}"
     what += "" if heading is None else f" from heading {heading:.3f} rad"
     with _notice(f"sweeper_env: optimising the fastest {what}; it is not cached yet and takes more than "
                  f"{NOTICE_S:g} s"):
         planner: Planner = planner_for(scene)
+        # the optimisation alone decides whether the answer goes to disk: a drawn scene's first query also
+        # builds its planner, which is no reason to keep one file per episode of a scene distribution
+        started = time.perf_counter()
         pts = [np.array(p) for p in points]
         if len(pts) > 2:
             path = planner.fastest_tour(pts, heading)

@@ -36,6 +36,12 @@ class Renderer:
         self.canvas = pygame.Surface((SIZE, SIZE))
         self.background = self._background()
 
+    def show(self, scene) -> None:
+        """Draw ``scene`` from now on (a scene distribution's env draws a new one per episode)."""
+        if scene is not self.scene:
+            self.scene = scene
+            self.background = self._background()
+
     def _xy(self, p):
         return (int(round((p[0] - self.origin[0]) * self.scale)), int(round(SIZE - (p[1] - self.origin[1]) * self.scale)))
 

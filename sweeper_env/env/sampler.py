@@ -20,7 +20,7 @@ from sweeper_env.env.episode import Episode
 from sweeper_env.pieces import Line
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import GoalPotential, TourPotential
-from sweeper_env.scene import Scene, SceneError
+from sweeper_env.scene import HELD_OUT_SEED, Scene, SceneError
 from sweeper_env.tasks import task_points
 from sweeper_env.world import World
 
@@ -28,8 +28,8 @@ from sweeper_env.world import World
 MAX_DRAWS = 1000
 #: Random points are drawn (and checked) this many at a time.
 DRAW_BLOCK = 8
-#: The reset options an episode takes.
-RESET_OPTIONS = ("start", "heading", "goal")
+#: The reset options an episode takes (``scene_seed`` only with a scene distribution: :func:`choose_scene`).
+RESET_OPTIONS = ("start", "heading", "goal", "scene_seed")
 
 #: (points, heading, heading source): what a draw decides before the potential is built.
 Drawn = tuple
@@ -45,7 +45,8 @@ class EpisodeSampler:
         self.planner = planner_for(self.scene)
         self.task = config.task_spec
         self.task_points = None if self.task.random else tuple(task_points(self.scene, self.task.name))
-        self.departures = self.planner.departures(config.field_spacing)
+        # a drawn scene serves an episode or two: one Dijkstra per goal, not the all-pairs table of a fixed scene
+        self.departures = self.planner.departures(config.field_spacing, all_pairs=config.scenes is None)
 
     @property
     def n_targets(self) -> int:
@@ -172,6 +173,23 @@ class EpisodeSampler:
         within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
         raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line and "
                          f"a legal path ({MAX_DRAWS} draws)")
+
+
+def choose_scene(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[int, Scene] | None:
+    """The next episode's (scene seed, scene) under a scene distribution: the reset option ``scene_seed`` (any
+    seed, held-out ones included), else a seed drawn with ``rng`` from the training range [0, HELD_OUT_SEED).
+    None for a config of one scene (which refuses ``scene_seed``)."""
+    seed = (options or {}).get("scene_seed")
+    if config.scenes is None:
+        if seed is not None:
+            raise ValueError("reset option 'scene_seed' needs a scene distribution (scene='random', or the "
+                             "sweeper_env/SweeperScenes-v0 id); this env has one scene")
+        return None
+    if seed is None:
+        seed = int(rng.integers(HELD_OUT_SEED))
+    elif isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"reset option 'scene_seed' must be a whole number >= 0, got {seed!r}")
+    return int(seed), config.scenes.draw(int(seed))
 
 
 def _point_key(points) -> tuple:

@@ -13,8 +13,9 @@ from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import SweeperCore
 from sweeper_env.env.episode import Cause, Episode, RobotState
 from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, route_part
+from sweeper_env.env.sampler import choose_scene
 from sweeper_env.env.rules import STRAIGHT
-from sweeper_env.scene import Scene
+from sweeper_env.scene import Scene, SceneDistribution
 from sweeper_env.world import ray_offsets
 
 __all__ = ["SweeperEnv", "STRAIGHT"]
@@ -139,7 +140,8 @@ class SweeperEnv(gym.Env):
     def __init__(
         self,
         task: str = "O-A",
-        scene: Scene | str | FilePath | None = None,
+        scene: Scene | SceneDistribution | str | FilePath | None = None,
+        scene_params: dict | None = None,
         obs_mode: str = "flat",
         render_mode: str | None = None,
         control_period: float = 0.5,
@@ -163,7 +165,7 @@ class SweeperEnv(gym.Env):
     ):
         # every option is validated once, into the config the core and the vector env share
         self.config = cfg = EnvConfig(
-            task=task, scene=scene, obs_mode=obs_mode, render_mode=render_mode, control_period=control_period,
+            task=task, scene=scene, scene_params=scene_params, obs_mode=obs_mode, render_mode=render_mode, control_period=control_period,
             n_rays=n_rays, lidar_range=lidar_range, lidar_fov_deg=lidar_fov_deg, goal_tolerance=goal_tolerance,
             time_limit_factor=time_limit_factor, terminate_on_violation=terminate_on_violation,
             speed_limiter=speed_limiter, start_heading=start_heading, shaping=shaping, penalty=penalty,
@@ -254,7 +256,8 @@ class SweeperEnv(gym.Env):
     # -- episode --------------------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        ep = self.core.start([0], [self.draw_episode(seed, options)])[0]
+        drawn = self.draw_episode(seed, options)  # first: under a scene distribution it may bring a new core
+        ep = self.core.start([0], [drawn])[0]
         self._episode, self._done = ep, False
         x, y = float(ep.start[0]), float(ep.start[1])
         self._trail = [(x, y)]
@@ -267,7 +270,19 @@ class SweeperEnv(gym.Env):
         """Seed (if given) and draw the next episode's points and start heading: (points, heading, source),
         what reset does first."""
         super().reset(seed=seed)
+        chosen = choose_scene(self.config, self.np_random, options)
+        if chosen is not None:
+            self._use_scene(*chosen)
         return self.core.sampler.draw(self.np_random, options)
+
+    def _use_scene(self, scene_seed: int, scene: Scene) -> None:
+        """Make the core, world and planner those of a drawn scene (kept when the seed is the current one's)."""
+        if scene_seed != self.core.scene_seed[0]:
+            self.core = SweeperCore(self.config.for_scene(scene), 1)
+            self.core.scene_seed[0] = scene_seed
+            self.scene, self.world, self.planner = scene, self.core.world, self.core.sampler.planner
+            if self._renderer is not None:
+                self._renderer.show(scene)
 
     # -- step: the core's, for one robot ---------------------------------------------------------------
 

@@ -9,6 +9,7 @@ core's; this module holds none of its own.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -48,6 +49,10 @@ class SweeperVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = int(num_envs)
         self.config = EnvConfig.from_kwargs(**kwargs)
+        if self.config.scenes is not None:
+            raise ValueError("SweeperVectorEnv steps N robots in one world; a scene distribution gives each sub-env a "
+                             "world of its own: build it with gym.make_vec(..., vectorization_mode='vector_entry_point') "
+                             "or sweeper_env.env.vector.make_vector_env")
         self.core = SweeperCore(self.config, self.num_envs)
         self.scene, self.world = self.config.scene, self.core.world
         self.observation = observation_of(self.config)
@@ -160,6 +165,27 @@ class SweeperVectorEnv(VectorEnv):
         infos = _with_masks(infos, np.arange(n), n)
         self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         return self.observation.observe(core), rewards, terminated, truncated, infos
+
+
+def make_vector_env(num_envs: int = 1, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **kwargs: Any) -> VectorEnv:
+    """The registered ids' vector entry point: a :class:`SweeperVectorEnv` for one scene; for a scene distribution,
+    where each sub-env draws a scene of its own at every reset, Gymnasium's ``SyncVectorEnv`` of ``num_envs``
+    :class:`~sweeper_env.env.SweeperEnv` (the same seeding, sub-env i seeded s + i, and autoreset modes).
+
+    One world per sub-env is what Gymnasium's own sync vector env gives; stepping N worlds in one compiled pass
+    is not done yet (a drawn scene's reset costs milliseconds, far more than the batching would save).
+    """
+    from gymnasium.vector import SyncVectorEnv
+
+    from sweeper_env.env.sweeper import SweeperEnv
+
+    options = {k: v for k, v in kwargs.items() if k != "render_mode"}
+    if EnvConfig.from_kwargs(**options).scenes is None:
+        return SweeperVectorEnv(num_envs, autoreset_mode=autoreset_mode, **kwargs)
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    return SyncVectorEnv([partial(SweeperEnv, **kwargs) for _ in range(int(num_envs))],
+                         autoreset_mode=AutoresetMode(autoreset_mode))
 
 
 class _SubEnv:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import pickle
+import queue
 import struct
 import subprocess
 import sys
@@ -59,7 +60,26 @@ class Worker:
         self._pending: set[int] = set()
         self._next = 0
         self.alive = True
+        # requests go out through a writer thread: a reset never waits on the pipe (a worker still starting,
+        # or busy with a drawn scene's first query, reads it late)
+        self._outbox: queue.SimpleQueue = queue.SimpleQueue()
         threading.Thread(target=self._read, name="sweeper-yardstick", daemon=True).start()
+        threading.Thread(target=self._write, name="sweeper-yardstick-out", daemon=True).start()
+
+    def _write(self) -> None:
+        while (message := self._outbox.get()) is not None:
+            try:
+                _send(self._proc.stdin, message)
+            except (OSError, ValueError):
+                with self._lock:
+                    self.alive = False
+                    self._pending.clear()
+                    self._lock.notify_all()
+                return
+        try:
+            self._proc.stdin.close()
+        except OSError:
+            pass
 
     def _read(self) -> None:
         try:
@@ -87,13 +107,7 @@ class Worker:
             rid = self._next
             self._next += 1
             self._pending.add(rid)
-        try:
-            _send(self._proc.stdin, ("fastest", rid, (scene, points, heading)))
-        except (OSError, ValueError):
-            with self._lock:
-                self.alive = False
-                self._pending.discard(rid)
-            return None
+        self._outbox.put(("fastest", rid, (scene, points, heading)))
         return rid
 
     def take(self, rid: int, queued: bool = False):
@@ -116,16 +130,11 @@ class Worker:
             self._done.pop(rid, None)
             alive = self.alive
         if alive:
-            try:
-                _send(self._proc.stdin, ("withdraw", rid, None))
-            except (OSError, ValueError):
-                pass
+            self._outbox.put(("withdraw", rid, None))
 
     def close(self) -> None:
-        try:
-            self._proc.stdin.close()
-        except OSError:
-            pass
+        """Close the worker's input once the requests already queued are out: it then ends."""
+        self._outbox.put(None)
 
 
 class _Raised:

@@ -142,12 +142,14 @@ class Planner:
         """Exact, vectorised distance-to-go to ``goal`` (heading free)."""
         return GoalDistances(self.graph, self._point(goal, "goal"))
 
-    def departures(self, spacing: float = 8.0) -> Departures:
-        """The scene's grid of tangent departures behind every potential of that spacing (shared, lazy)."""
+    def departures(self, spacing: float = 8.0, all_pairs: bool = True) -> Departures:
+        """The scene's grid of tangent departures behind every potential of that spacing (shared, lazy);
+        ``all_pairs=False`` for a scene that serves few goals (see :class:`NodeDistances`)."""
         spacing = _positive("spacing", spacing)
-        if spacing not in self._departures:
-            self._departures[spacing] = Departures(self.graph, spacing)
-        return self._departures[spacing]
+        key = (spacing, bool(all_pairs))
+        if key not in self._departures:
+            self._departures[key] = Departures(self.graph, spacing, all_pairs=bool(all_pairs))
+        return self._departures[key]
 
     def distance_field(self, goal, spacing: float = 8.0) -> GoalPotential:
         """Distance-to-go to ``goal`` exact on a grid of ``spacing`` and bilinear between: ``.at(x, y)``

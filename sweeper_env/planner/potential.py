@@ -23,6 +23,7 @@ import math
 from functools import cached_property
 
 import numpy as np
+from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
 from sweeper_env import geometry
@@ -36,10 +37,16 @@ BLOCK = 2
 
 class NodeDistances:
     """The static nodes of a tangent graph grouped by (circle, direction) in travel order, with the
-    legality of each chain arc to the next node and the all-pairs shortest distances between nodes."""
+    legality of each chain arc to the next node, and every node's distance to a goal (:meth:`to_goal`).
 
-    def __init__(self, graph: TangentGraph):
+    ``all_pairs``: from the all-pairs shortest distances between nodes (one Dijkstra per node, once per scene:
+    right for a scene that serves many goals); otherwise one Dijkstra per goal (right for a scene drawn for one
+    episode, where the all-pairs table would cost 30 times what its one goal needs).
+    """
+
+    def __init__(self, graph: TangentGraph, all_pairs: bool = True):
         self.graph = graph
+        self.all_pairs = bool(all_pairs)
         circle, angle, direction, _ = graph.static_nodes
         n = graph.n_static_nodes
         group = circle * 2 + (direction < 0)
@@ -61,8 +68,28 @@ class NodeDistances:
         """(n, n) shortest distances between static nodes (by node id); inf where unreachable."""
         if self.graph.n_static_nodes == 0:
             return np.zeros((0, 0))
-        matrix = GraphQuery(self.graph, [], []).matrix[: self.graph.n_static_nodes, : self.graph.n_static_nodes]
-        return dijkstra(matrix, directed=True)
+        return dijkstra(self._matrix, directed=True)
+
+    @cached_property
+    def _matrix(self):
+        """The static graph's (n, n) sparse matrix of edge lengths."""
+        return GraphQuery(self.graph, [], []).matrix[: self.graph.n_static_nodes, : self.graph.n_static_nodes].tocsr()
+
+    def to_goal(self, node: np.ndarray, last: np.ndarray) -> np.ndarray:
+        """Every static node's shortest distance to a goal whose last legs leave nodes ``node`` with lengths
+        ``last`` (the best over those legs; inf where none is reachable)."""
+        if self.all_pairs:
+            return np.min(self.distance[:, node] + last[None], axis=1)
+        n = self.graph.n_static_nodes
+        into = np.full(n, np.inf)
+        np.minimum.at(into, node, last)
+        legs = np.flatnonzero(np.isfinite(into))
+        # the reversed graph with a sink beyond node n: the sink's distances there are the nodes' to the goal
+        m = self._matrix
+        edges = sparse.coo_matrix((np.r_[m.data, into[legs]], (np.r_[m.indices, np.full(len(legs), n)],
+                                                               np.r_[np.repeat(np.arange(n), np.diff(m.indptr)), legs])),
+                                  shape=(n + 1, n + 1)).tocsr()
+        return dijkstra(edges, directed=True, indices=n)[:n]
 
     def landing(self, circle: np.ndarray, direction: np.ndarray, point_angle: np.ndarray, forward: bool):
         """For tangent points on (circle, direction) at ``point_angle``: the static node reached along the
@@ -100,10 +127,10 @@ class Departures:
     the next static node ``node``, and ``arc_ok`` whether that arc is legal.
     """
 
-    def __init__(self, graph: TangentGraph, spacing: float, nodes: NodeDistances | None = None):
+    def __init__(self, graph: TangentGraph, spacing: float, nodes: NodeDistances | None = None, all_pairs: bool = True):
         self.graph = graph
         self.scene = graph.scene
-        self.nodes = nodes or NodeDistances(graph)
+        self.nodes = nodes or NodeDistances(graph, all_pairs)
         self.spacing = float(spacing)
         x0, y0, x1, y1 = self.scene.bounds
         self.origin = np.array([x0, y0])
@@ -111,7 +138,9 @@ class Departures:
         n_points, n_cand = self.shape[0] * self.shape[1], 2 * len(graph.radii)
         self.radius = np.repeat(graph.radii, 2)  # of candidate j
         self.node = np.zeros((n_points, n_cand), np.int32)
-        self.line = np.full((n_points, n_cand), np.inf)
+        # zeros, not inf: a grid point's entries are read only once ``ensure`` has written them (``known``), and
+        # zeroed memory is not touched until then (a drawn scene's reset does not pay for the whole grid)
+        self.line = np.zeros((n_points, n_cand))
         self.key = np.zeros((n_points, n_cand))
         self.to_next = np.zeros((n_points, n_cand))
         self.arc_ok = np.zeros((n_points, n_cand), bool)
@@ -317,7 +346,7 @@ def _last_legs(departures: Departures, goals: np.ndarray) -> list[tuple[np.ndarr
             to_goal = np.full(g.n_static_nodes, np.inf)
         else:
             last = sweep[k, legs] * g.radii[c[legs]] + line[k, legs]
-            to_goal = np.min(nodes.distance[:, node[k, legs]] + last[None], axis=1)
+            to_goal = nodes.to_goal(node[k, legs], last)
         out.append((to_goal, key[k], line[k]))
     return out
 

@@ -286,6 +286,33 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(f"scene file {path}: {exc}") from None
 
 
+def scene_to_dict(scene: Scene) -> dict:
+    """The scene-file layout of ``scene`` (what :func:`scene_from_dict` reads back equal)."""
+    if not isinstance(scene, Scene):
+        raise SceneError(f"scene_to_dict: expected a Scene, got {type(scene).__name__}")
+    obstacles = []
+    for k, o in enumerate(scene.obstacles):
+        entry = o.to_dict()
+        if entry.get("id") is None:
+            entry["id"] = k + 1  # what a file without ids gives the obstacle on reading
+        obstacles.append(entry)
+    return {"version": SUPPORTED_VERSIONS[-1], "name": scene.name, "bounds": list(scene.bounds),
+            "clearance": scene.clearance,
+            "robot": {"max_speed": scene.max_speed, "min_turn_radius": scene.min_turn_radius},
+            "points": {name: list(p) for name, p in scene.points.items()}, "obstacles": obstacles}
+
+
+def save_scene(scene: Scene, path: str | Path) -> Path:
+    """Write ``scene`` as a scene file (JSON) at ``path``; :func:`load_scene` reads it back equal."""
+    path = Path(path)
+    text = json.dumps(scene_to_dict(scene), indent=1)
+    try:
+        path.write_text(text + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise SceneError(f"cannot write the scene file {path}: {exc}") from None
+    return path
+
+
 @lru_cache(maxsize=1)
 def default_scene() -> Scene:
     """The CUMCM-2012 problem D scene shipped with the package."""

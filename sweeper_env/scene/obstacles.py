@@ -136,6 +136,24 @@ class Polygon(Obstacle):
         check_keys(raw, ("vertices",), label)
         return cls(raw["vertices"], name=name, id=oid)
 
+    @classmethod
+    def convex(cls, vertices, name: str = "polygon", id: int | str | None = None) -> "Polygon":
+        """A polygon whose vertices a generator made strictly convex and counter-clockwise: checked in one
+        pass (finite, every turn a left turn, one revolution), the full validation of a file's polygon only
+        where that check fails (which then names the problem)."""
+        v = np.array(vertices, dtype=float)
+        if v.ndim == 2 and v.shape[0] >= 3 and v.shape[1] == 2 and np.isfinite(v).all():
+            e = np.roll(v, -1, axis=0) - v
+            turns = _cross(e, np.roll(e, -1, axis=0))
+            heading = np.arctan2(e[:, 1], e[:, 0])
+            total = np.sum(np.mod(np.diff(np.append(heading, heading[0])), TWO_PI))
+            if (turns > 1e-9 * np.abs(v).max()).all() and abs(total - TWO_PI) <= 1e-6:
+                poly = object.__new__(cls)
+                for key, value in (("vertices", v), ("name", name), ("id", id)):
+                    object.__setattr__(poly, key, value)
+                return poly
+        return cls(v, name=name, id=id)
+
     def to_dict(self) -> dict:
         return {"type": self.type_name, "id": self.id, "name": self.name, "vertices": self.vertices.tolist()}
 
