@@ -29,7 +29,8 @@ def policies(singles, rng):
     return tracker, act
 
 
-@pytest.mark.parametrize("task,route_hint,near,margin", [(t, False, 0.0, 0.0) for t in TASKS]
+# (the tasks of drawn scenes make Gymnasium's SyncVectorEnv of single envs: tests/test_scenes.py holds it to them)
+@pytest.mark.parametrize("task,route_hint,near,margin", [(t, False, 0.0, 0.0) for t in TASKS if TASKS[t].scene is None]
                          + [("random", True, 0.0, 0.0), ("O-A-B-C-O", True, 0.0, 0.0), ("random", False, 3.0, 0.2)])
 def test_batched_results_equal_the_single_envs(task, route_hint, near, margin):
     kwargs = dict(task=task, optimal_time="fastest", route_hint=route_hint, near_penalty=near, near_margin=2.0,

@@ -33,6 +33,8 @@ from sweeper_env.planner.graph import DIRECTIONS, TOL, GraphQuery, TangentGraph
 TWO_PI = 2.0 * math.pi
 #: A missing corner brings in the grid points within this many cells of its cell (a 2 x BLOCK square).
 BLOCK = 2
+#: Grid points a departure table has room for before it first grows (it doubles from there).
+FIRST_ROWS = 256
 
 
 class NodeDistances:
@@ -135,34 +137,53 @@ class Departures:
         x0, y0, x1, y1 = self.scene.bounds
         self.origin = np.array([x0, y0])
         self.shape = (int(np.ceil((x1 - x0) / spacing)) + 1, int(np.ceil((y1 - y0) / spacing)) + 1)
-        n_points, n_cand = self.shape[0] * self.shape[1], 2 * len(graph.radii)
+        n_points, self.n_cand = self.shape[0] * self.shape[1], 2 * len(graph.radii)
         self.radius = np.repeat(graph.radii, 2)  # of candidate j
-        self.node = np.zeros((n_points, n_cand), np.int32)
-        # zeros, not inf: a grid point's entries are read only once ``ensure`` has written them (``known``), and
-        # zeroed memory is not touched until then (a drawn scene's reset does not pay for the whole grid)
-        self.line = np.zeros((n_points, n_cand))
-        self.key = np.zeros((n_points, n_cand))
-        self.to_next = np.zeros((n_points, n_cand))
-        self.arc_ok = np.zeros((n_points, n_cand), bool)
-        self.legal = np.zeros(n_points, bool)
-        self.known = np.zeros(n_points, bool)
+        # the tables hold a row per grid point computed so far, in the order computed: ``slot`` maps a grid point
+        # to its row (-1: not yet). A drawn scene's episode visits a few hundred points of 10,201, so its reset
+        # builds no full-grid tables (tens of MB); a fixed scene's fill in as its episodes go.
+        self.slot = np.full(n_points, -1, np.int64)
+        self.used = 0
+        self._tables(FIRST_ROWS)
+
+    def _tables(self, rows: int) -> None:
+        """(Re)allocate the tables with room for ``rows`` grid points, keeping the rows computed so far."""
+        c, old = self.n_cand, self.used
+        for name, dtype, width in (("node", np.int32, c), ("line", float, c), ("key", float, c), ("to_next", float, c),
+                                   ("arc_ok", bool, c), ("legal", bool, None)):
+            table = np.empty((rows, width) if width is not None else rows, dtype)
+            if old:
+                table[:old] = getattr(self, name)[:old]
+            setattr(self, name, table)
+
+    @property
+    def known(self) -> np.ndarray:
+        """Whether each grid point's departures are computed."""
+        return self.slot >= 0
 
     def point(self, index: np.ndarray) -> np.ndarray:
         i, j = np.divmod(np.asarray(index), self.shape[1])
         return self.origin + self.spacing * np.stack([i, j], axis=-1)
 
-    def ensure(self, index: np.ndarray) -> None:
-        """Compute the departures of grid points ``index`` not computed yet."""
-        todo = np.unique(index[~self.known[index]])
+    def ensure(self, index: np.ndarray) -> np.ndarray:
+        """Compute the departures of grid points ``index`` not computed yet; their rows in the tables."""
+        index = np.asarray(index)
+        todo = np.unique(index[self.slot[index] < 0])
         if len(todo):
             out = departures(self.graph, self.nodes, self.point(todo))
+            if self.used + len(todo) > len(self.legal):
+                self._tables(max(2 * len(self.legal), self.used + len(todo)))
+            rows = np.arange(self.used, self.used + len(todo))
             for name, value in zip(("node", "line", "key", "to_next", "arc_ok", "legal"), out):
-                getattr(self, name)[todo] = value
-            self.known[todo] = True
+                getattr(self, name)[rows] = value
+            self.slot[todo] = rows
+            self.used += len(todo)
+        return self.slot[index]
 
-    def cost(self, index: np.ndarray) -> np.ndarray:
-        """Length from grid points ``index`` to each candidate's next node (inf where illegal)."""
-        return np.where(self.arc_ok[index], self.line[index] + self.radius * self.to_next[index], np.inf)
+    def cost(self, rows: np.ndarray) -> np.ndarray:
+        """Length from the grid points of table ``rows`` (:meth:`ensure`'s) to each candidate's next node (inf
+        where illegal)."""
+        return np.where(self.arc_ok[rows], self.line[rows] + self.radius * self.to_next[rows], np.inf)
 
 
 def departures(graph: TangentGraph, nodes: NodeDistances, points: np.ndarray):
@@ -363,7 +384,7 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     scene = dep.scene
     point = np.concatenate([todo[k] for k in live])
     owner = np.repeat(np.arange(len(live)), [len(todo[k]) for k in live])  # row -> potential (of live)
-    dep.ensure(point)
+    at = dep.ensure(point)  # the points' rows in the departure tables
     pots = [potentials[k] for k in live]
     leg_key = np.stack([p.leg_key for p in pots])[owner]
     leg_line = np.stack([p.leg_line for p in pots])[owner]
@@ -372,29 +393,29 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     pick = np.zeros(len(point), int)  # the departure (circle, direction) the best route leaves on
     if dep.graph.n_static_nodes:  # onto a circle, to its next node, through the graph, off onto the goal
         to_goal = np.stack([p.node_to_goal for p in pots])
-        through = dep.cost(point) + to_goal[owner[:, None], dep.node[point]]
+        through = dep.cost(at) + to_goal[owner[:, None], dep.node[at]]
         pick = np.argmin(through, axis=1)
         via = through[np.arange(len(point)), pick]
     # onto a circle and off it again onto the goal before reaching a node
-    between = np.mod(leg_key - dep.key[point], TWO_PI)
-    one = np.isfinite(dep.line[point]) & np.isfinite(leg_line) & (between <= dep.to_next[point] + 1e-12)
-    unsure = one & ~dep.arc_ok[point]  # its arc lies in a chain arc broken further on: check it
+    between = np.mod(leg_key - dep.key[at], TWO_PI)
+    one = np.isfinite(dep.line[at]) & np.isfinite(leg_line) & (between <= dep.to_next[at] + 1e-12)
+    unsure = one & ~dep.arc_ok[at]  # its arc lies in a chain arc broken further on: check it
     if unsure.any():
         r, j = np.nonzero(unsure)
         d = np.where(j % 2 == 0, 1.0, -1.0)
-        one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[point][r, j] * d, d * between[r, j])
+        one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[at][r, j] * d, d * between[r, j])
     first = goal.copy()
-    if dep.line.shape[1]:  # a scene without obstacles has no circles to go round
-        length = np.where(one, dep.line[point] + dep.radius[None] * between + leg_line, np.inf)
+    if dep.n_cand:  # a scene without obstacles has no circles to go round
+        length = np.where(one, dep.line[at] + dep.radius[None] * between + leg_line, np.inf)
         best_one = np.argmin(length, axis=1)
         shorter = length[np.arange(len(point)), best_one] < via
         pick = np.where(shorter, best_one, pick)
         via = np.where(shorter, length[np.arange(len(point)), best_one], via)
         # where the route first touches a clearance circle: the tangent point of the chosen departure
         circle = pick // 2
-        angle = dep.key[point, pick] * np.where(pick % 2 == 0, 1.0, -1.0)
+        angle = dep.key[at, pick] * np.where(pick % 2 == 0, 1.0, -1.0)
         first = dep.graph.centers[circle] + dep.graph.radii[circle][:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
-    legal = dep.legal[point]
+    legal = dep.legal[at]
     p = dep.point(point)
     direct = np.hypot(*(goal - p).T)
     maybe = np.flatnonzero(legal & (direct < via))  # the segment can only matter where it is shorter
