@@ -34,6 +34,8 @@ nav:
       - sweeper_env/SweeperOC-v0: envs/SweeperOC-v0.md
       - sweeper_env/SweeperTour-v0: envs/SweeperTour-v0.md
       - sweeper_env/SweeperRandom-v0: envs/SweeperRandom-v0.md
+      - sweeper_env/SweeperScenes-v0: envs/SweeperScenes-v0.md
+      - sweeper_env/SweeperScenesDense-v0: envs/SweeperScenesDense-v0.md
       - The environment in depth: environment.md
       - The vector env: vector.md
   - The planner: planner.md
@@ -44,6 +46,7 @@ nav:
   - Results:
       - results/index.md
       - The generalist: results/generalist.md
+      - The scene generalist: results/scenes.md
       - The generalist's first recipe: results/generalist-2026-11.md
       - The tour: results/tour.md
   - Benchmarks: benchmarks.md

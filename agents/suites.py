@@ -5,7 +5,8 @@
     python -m agents.suites --task scenes --scene-seed 1000000 --episodes 200 --seed 2026 --out agents/suites/scenes-200.json
 
 A suite is a JSON list of ``{"start": [x, y], "heading": rad, "goal": [x, y]}`` (on drawn scenes, each entry
-also names its ``scene_seed``), drawn from the random task's own distribution (``SweeperEnv(task="random")``: legal points at least 50 apart, a heading whose
+also names its ``scene_seed``; an entry may name a scene file instead, ``"scene": "path.json"`` relative to
+the query file), drawn from the random task's own distribution (``SweeperEnv(task="random")``: legal points at least 50 apart, a heading whose
 first 10 units are legal), keeping only queries the planner finds a path for, so that every episode has
 an exact optimum to be measured against.
 """
@@ -21,12 +22,12 @@ import numpy as np
 
 from sweeper_env.env import SweeperEnv
 from sweeper_env.planner import PlanningError, planner_for
-from sweeper_env.scene import HELD_OUT_SEED
+from sweeper_env.scene import HELD_OUT_SEED, load_scene
 from sweeper_env.tasks import TASKS
 
 SUITES = Path(__file__).parent / "suites"
 #: What a query may hold.
-QUERY_KEYS = ("scene_seed", "start", "heading", "goal")
+QUERY_KEYS = ("scene_seed", "scene", "start", "heading", "goal")
 
 
 def draw(episodes: int, seed: int, task: str = "random", scene_seed: int | None = None, **env_kwargs) -> list[dict]:
@@ -85,6 +86,15 @@ def load(path: str | Path) -> list[dict]:
         seed = q.get("scene_seed")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
             raise ValueError(f"query file {path}: entry {i}: scene_seed must be a whole number >= 0, got {seed!r}")
+        if "scene" in q:
+            if seed is not None or not isinstance(q["scene"], str):
+                raise ValueError(f"query file {path}: entry {i}: 'scene' is a scene file's path (relative to the query "
+                                 f"file), in place of a scene_seed, got {q['scene']!r}")
+            data[i] = q = {**q, "scene": str((path.parent / q["scene"]).resolve())}
+            try:
+                load_scene(q["scene"])
+            except ValueError as exc:
+                raise ValueError(f"query file {path}: entry {i}: {exc}") from None
     drawn = {"scene_seed" in q for q in data}
     if len(drawn) > 1:
         raise ValueError(f"query file {path}: some entries name a scene_seed and some do not; a suite is on one "
@@ -99,8 +109,8 @@ def on_drawn_scenes(queries: list[dict]) -> bool:
 
 def query_options(query: dict) -> dict:
     """A query as the reset options of its episode."""
-    return {key: (int(v) if key == "scene_seed" else float(v) if key == "heading" else np.asarray(v, float))
-            for key, v in query.items()}
+    return {key: (int(v) if key == "scene_seed" else float(v) if key == "heading" else v if key == "scene"
+                  else np.asarray(v, float)) for key, v in query.items()}
 
 
 def validate(queries: list[dict], source, scene=None, scenes="random") -> list[dict]:
@@ -115,7 +125,8 @@ def validate(queries: list[dict], source, scene=None, scenes="random") -> list[d
     fixed = scene or default_scene()
     for i, q in enumerate(queries):
         where = f"query file {source}: entry {i}"
-        scene = scene_distribution(scenes).draw(q["scene_seed"]) if "scene_seed" in q else fixed
+        scene = (scene_distribution(scenes).draw(q["scene_seed"]) if "scene_seed" in q else
+                 load_scene(q["scene"]) if "scene" in q else fixed)
         planner = planner_for(scene)
         try:
             start = scene.check_point(q["start"], "start")

@@ -23,6 +23,9 @@ ABOUT = {
     "O-C": "From O to C (700, 640): the longest single leg.",
     "O-A-B-C-O": "The tour: A, B and C in order and back to O, tangent-continuous through every waypoint.",
     "random": "A random legal start, heading and goal at every reset: the generalist's task, with the route hint.",
+    "scenes": "A new seeded scene at every reset (10-14 obstacles at the CUMCM scene's density, passages at least 10 "
+              "wide), with a random legal start, heading and goal on it, and the route hint: the scene generalist's task.",
+    "scenes-dense": "As SweeperScenes-v0 on denser scenes: 20-26 smaller obstacles, passages down to 2 units wide.",
 }
 
 

@@ -11,7 +11,7 @@ from gymnasium.envs.registration import register
 
 from sweeper_env.tasks import TASKS, Task
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 ENTRY_POINT = "sweeper_env.env.sweeper:SweeperEnv"
 #: ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``: N robots in one numpy pass (one

@@ -277,3 +277,58 @@ def test_a_suite_on_drawn_scenes_is_checked_on_its_own_scenes(tmp_path):
     (tmp_path / "q.json").write_text(json.dumps([queries[0], {k: v for k, v in queries[1].items() if k != "scene_seed"}]))
     with pytest.raises(ValueError, match="some entries name a scene_seed"):
         load(tmp_path / "q.json")
+
+
+def test_the_scene_grid_draws_held_out_episodes(tmp_path, capsys):
+    from agents.scene_grid import main
+
+    out = tmp_path / "grid.png"
+    assert main(["--agent", "tracker", "--rows", "1", "--cols", "2", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and "2 of 2 episodes reached the goal" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--agent", "tracker", "--queries", "random-200", "--out", str(out)])
+    assert "is on one scene" in capsys.readouterr().err
+
+
+def test_a_reset_option_plays_one_episode_on_another_scene(tmp_path):
+    from sweeper_env.scene import default_scene
+
+    other = SCENE_DISTRIBUTIONS["random"].draw(1_000_050)
+    path = save_scene(other, tmp_path / "other.json")
+    env = gym.make("sweeper_env/SweeperRandom-v0")
+    _, info = env.reset(seed=3, options={"scene": str(path)})
+    assert env.unwrapped.scene == other and info["scene_seed"] == -1
+    assert planner_for(other).shortest(*env.unwrapped.episode.points).length > 0
+    env.reset(seed=4)
+    assert env.unwrapped.scene == default_scene()  # the next episode is on the env's own scene again
+    env.reset(seed=5, options={"scene": other})
+    assert env.unwrapped.scene is other
+    with pytest.raises(ValueError, match="visits the named points of its own scene"):
+        SweeperEnv(task="O-A").reset(options={"scene": other})
+    with pytest.raises(ValueError, match="other bounds"):
+        env.reset(options={"scene": random_scene(30, 1)})
+    with pytest.raises(ValueError, match="both name the episode's scene"):
+        SweeperEnv(task="scenes").reset(options={"scene": other, "scene_seed": 4})
+    with pytest.raises(ValueError, match="share one world"):
+        SweeperVectorEnv(2, task="random").reset(options={"scene": other})
+
+
+def test_queries_may_name_a_scene_file(tmp_path):
+    from agents.evaluate import main
+
+    other = SCENE_DISTRIBUTIONS["random"].draw(1_000_060)
+    save_scene(other, tmp_path / "other.json")
+    env = SweeperEnv(task="random", scene=other)
+    points, heading, _ = env.draw_episode(seed=0)
+    queries = tmp_path / "q.json"
+    queries.write_text(json.dumps([{"scene": "other.json", "start": list(points[0]), "heading": heading,
+                                    "goal": list(points[1])}]))
+    out = tmp_path / "summary.json"
+    assert main(["--agent", "tracker", "--queries", str(queries), "--json", str(out)]) == 0
+    summary = json.loads(out.read_text())
+    assert summary["task"] == "random" and summary["success_rate"] == 1.0
+    queries.write_text(json.dumps([{"scene": "missing.json", "start": [1, 1], "goal": [50, 50]}]))
+    from agents.suites import load
+
+    with pytest.raises(ValueError, match="entry 0: scene file .*missing.json does not exist"):
+        load(queries)

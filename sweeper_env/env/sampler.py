@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from pathlib import Path as FilePath
 from typing import Any
 
 import numpy as np
@@ -20,7 +21,7 @@ from sweeper_env.env.episode import Episode
 from sweeper_env.pieces import Line
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import GoalPotential, TourPotential
-from sweeper_env.scene import HELD_OUT_SEED, Scene, SceneError
+from sweeper_env.scene import HELD_OUT_SEED, Scene, SceneError, load_scene
 from sweeper_env.tasks import task_points
 from sweeper_env.world import World
 
@@ -28,8 +29,8 @@ from sweeper_env.world import World
 MAX_DRAWS = 1000
 #: Random points are drawn (and checked) this many at a time.
 DRAW_BLOCK = 8
-#: The reset options an episode takes (``scene_seed`` only with a scene distribution: :func:`choose_scene`).
-RESET_OPTIONS = ("start", "heading", "goal", "scene_seed")
+#: The reset options an episode takes (``scene_seed`` and ``scene``: :func:`choose_scene`).
+RESET_OPTIONS = ("start", "heading", "goal", "scene_seed", "scene")
 
 #: (points, heading, heading source): what a draw decides before the potential is built.
 Drawn = tuple
@@ -175,21 +176,42 @@ class EpisodeSampler:
                          f"a legal path ({MAX_DRAWS} draws)")
 
 
-def choose_scene(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[int, Scene] | None:
-    """The next episode's (scene seed, scene) under a scene distribution: the reset option ``scene_seed`` (any
-    seed, held-out ones included), else a seed drawn with ``rng`` from the training range [0, HELD_OUT_SEED).
-    None for a config of one scene (which refuses ``scene_seed``)."""
-    seed = (options or {}).get("scene_seed")
+def choose_scene(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[int, Scene]:
+    """The next episode's (scene seed, scene): the reset option ``scene`` (a Scene or a scene file, on a random
+    task; seed -1), else under a scene distribution the option ``scene_seed`` (any seed, held-out ones
+    included) or a seed drawn with ``rng`` from the training range [0, HELD_OUT_SEED), else the config's one
+    scene (seed -1)."""
+    options = options or {}
+    seed, given = options.get("scene_seed"), options.get("scene")
+    if given is not None:
+        if seed is not None:
+            raise ValueError("reset options 'scene' and 'scene_seed' both name the episode's scene: give one")
+        if not config.task_spec.random:
+            raise ValueError(f"reset option 'scene': task {config.task!r} visits the named points of its own scene; "
+                             f"another scene takes a random task")
+        scene = given if isinstance(given, Scene) else _scene_file(str(given)) if isinstance(given, (str, FilePath)) else None
+        if scene is None:
+            raise ValueError(f"reset option 'scene' must be a Scene or a scene file, got {type(given).__name__}")
+        if (scene.bounds, scene.clearance, scene.max_speed, scene.min_turn_radius) != (
+                config.scene.bounds, config.scene.clearance, config.scene.max_speed, config.scene.min_turn_radius):
+            raise ValueError(f"reset option 'scene': {scene.name!r} has other bounds, clearance or robot than the env's "
+                             f"scene (the observation's scales and the limits are the env's): build an env on it instead")
+        return -1, scene
     if config.scenes is None:
         if seed is not None:
             raise ValueError("reset option 'scene_seed' needs a scene distribution (scene='random', or the "
                              "sweeper_env/SweeperScenes-v0 id); this env has one scene")
-        return None
+        return -1, config.scene
     if seed is None:
         seed = int(rng.integers(HELD_OUT_SEED))
     elif isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"reset option 'scene_seed' must be a whole number >= 0, got {seed!r}")
     return int(seed), config.scenes.draw(int(seed))
+
+
+@lru_cache(maxsize=16)
+def _scene_file(path: str) -> Scene:
+    return load_scene(path)
 
 
 def _point_key(points) -> tuple:

@@ -36,7 +36,9 @@ class SweeperEnv(gym.Env):
     | option | default | meaning |
     |---|---|---|
     | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart) |
-    | `scene` | CUMCM-2012 | a `Scene` or a scene file |
+    | `task` (cont.) | | `scenes`, `scenes-dense`: the random task on a new seeded scene at every reset (`scene="random"`, `"random-dense"`) |
+    | `scene` | CUMCM-2012 | a `Scene`, a scene file, or a scene distribution: `"random"` (a new seeded scene at every reset: 10-14 convex polygons, rectangles and discs in 800 x 800, the CUMCM scene's density, every passage >= 10 wide), `"random-dense"` (20-26 smaller obstacles, passages >= 2 wide) or a `SceneDistribution`; a distribution takes a random task |
+    | `scene_params` | `None` | with a distribution: its parameters changed, e.g. `{"n_obstacles": [5, 8], "radius": [20, 60], "kinds": [polygon, rectangle, circle weights], "min_gap": 4}` |
     | `obs_mode` | `"flat"` | `"flat"` (one `Box`), `"dict"` (the same entries by name, in the same order) or `"goal"` (Gymnasium-Robotics' `observation` / `achieved_goal` / `desired_goal`, with a sparse reward and `compute_reward`, for HER) |
     | `render_mode` | `None` | `"rgb_array"` (600 x 600) or `"human"` (pygame), `render_fps` 20; works with `RecordVideo` |
     | `control_period` | `0.5` | seconds each action is held |
@@ -100,7 +102,11 @@ class SweeperEnv(gym.Env):
     ## Starting State
 
     The task's start (O) with zero speed, heading as ``start_heading`` says.
-    ``reset(options={"start": (x, y), "heading": rad, "goal": (x, y)})`` overrides them.
+    ``reset(options={"start": (x, y), "heading": rad, "goal": (x, y)})`` overrides them; on a random task
+    ``reset(options={"scene": scene})`` (a ``Scene`` or a scene file) plays that episode on another scene. Under a scene
+    distribution a reset first draws the scene: seed k of the distribution, k drawn by the env's generator from
+    the training range [0, 1,000,000), or given as ``reset(options={"scene_seed": k})`` (held-out seeds are
+    1,000,000 and above: ``agents/suites/scenes-200.json``); ``env.unwrapped.scene`` is the episode's scene.
 
     ## Episode End
 
@@ -122,6 +128,7 @@ class SweeperEnv(gym.Env):
     | `stage`, `is_success` | targets reached so far; whether the episode ended at the goal |
     | `reward_time`, `reward_shaping`, `reward_near`, `reward_penalty` | this step's reward terms, flat as MuJoCo's `reward_ctrl` (zeros at reset; an appended term adds its own) |
     | `start`, `start_heading`, `goal`, `start_distance` | the episode's start, heading, goal and shortest heading-free distance |
+    | `scene_seed` | the seed of the episode's scene under a scene distribution (`-1` on a fixed scene) |
     | `cause` | a `sweeper_env.env.Cause`, an int: `NONE` (0) while the episode goes on, then `GOAL`, `COLLISION`, `ROLLOVER`, `OUT_OF_BOUNDS` or `TIME_LIMIT` (`str(cause)`: `"goal"`, ...) |
     | `path_length`, `path_time`, `min_clearance`, `total_cost` | the episode's figures so far (its summary at the end) |
     | `optimal_length`, `optimal_time`, `length_ratio`, `time_ratio` | against the exact optimum for the episode's start, heading and goal: at a success; `-1.0` before and for a failure |
@@ -132,7 +139,8 @@ class SweeperEnv(gym.Env):
 
     * v0: initial release. Since sweeper-env 0.2: every info key at every step (`-1.0` where a figure does not
       exist yet, where it was NaN or absent), and the registered ids set no step cap (every episode ends at
-      its own time limit, whatever the control period).
+      its own time limit, whatever the control period). Since 0.3: scene distributions (`scene="random"`), and the
+      `scene_seed` info key.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -270,14 +278,13 @@ class SweeperEnv(gym.Env):
         """Seed (if given) and draw the next episode's points and start heading: (points, heading, source),
         what reset does first."""
         super().reset(seed=seed)
-        chosen = choose_scene(self.config, self.np_random, options)
-        if chosen is not None:
-            self._use_scene(*chosen)
+        self._use_scene(*choose_scene(self.config, self.np_random, options))
         return self.core.sampler.draw(self.np_random, options)
 
     def _use_scene(self, scene_seed: int, scene: Scene) -> None:
-        """Make the core, world and planner those of a drawn scene (kept when the seed is the current one's)."""
-        if scene_seed != self.core.scene_seed[0]:
+        """Make the core, world and planner those of the episode's scene (a drawn one, one given as a reset
+        option, or the config's own); kept when it is the scene they are on."""
+        if scene is not self.core.scene and (scene_seed != self.core.scene_seed[0] or scene != self.core.scene):
             self.core = SweeperCore(self.config.for_scene(scene), 1)
             self.core.scene_seed[0] = scene_seed
             self.scene, self.world, self.planner = scene, self.core.world, self.core.sampler.planner

@@ -78,6 +78,9 @@ class SweeperVectorEnv(VectorEnv):
         if len(seeds) != n:
             raise ValueError(f"seed must be an int or {n} seeds, got {len(seeds)}")
         options = dict(options or {})
+        if "scene" in options or "scene_seed" in options:
+            raise ValueError("SweeperVectorEnv's sub-envs share one world: reset options 'scene' and 'scene_seed' are "
+                             "for a single env, or for a scene distribution's vector env (make_vector_env)")
         mask = options.pop("reset_mask", None)
         rows = np.arange(n) if mask is None else np.flatnonzero(np.asarray(mask, bool))
         self._start(rows, [seeds[i] for i in rows], options)

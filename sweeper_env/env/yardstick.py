@@ -64,7 +64,8 @@ class Worker:
         # or busy with a drawn scene's first query, reads it late)
         self._outbox: queue.SimpleQueue = queue.SimpleQueue()
         threading.Thread(target=self._read, name="sweeper-yardstick", daemon=True).start()
-        threading.Thread(target=self._write, name="sweeper-yardstick-out", daemon=True).start()
+        self._writer = threading.Thread(target=self._write, name="sweeper-yardstick-out", daemon=True)
+        self._writer.start()
 
     def _write(self) -> None:
         while (message := self._outbox.get()) is not None:
@@ -133,8 +134,15 @@ class Worker:
             self._outbox.put(("withdraw", rid, None))
 
     def close(self) -> None:
-        """Close the worker's input once the requests already queued are out: it then ends."""
+        """Close the worker's input once the requests already queued are out (a second at most): it then ends,
+        before this process does (a worker left reading a pipe that closes only at this process's exit dies
+        noisily)."""
         self._outbox.put(None)
+        self._writer.join(timeout=1.0)
+        try:
+            self._proc.stdin.close()
+        except (OSError, ValueError):
+            pass
 
 
 class _Raised:

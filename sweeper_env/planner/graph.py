@@ -163,6 +163,8 @@ class TangentGraph:
         self.static_arc_ok = None
         q = GraphQuery(self, [], [])
         self.static_arc_ok = q.static_chain_ok
+        #: the static graph alone as a sparse matrix (node to node lengths), as built
+        self.static_matrix = q.matrix
 
     # -- queries ----------------------------------------------------------------------------------------
 

@@ -74,8 +74,12 @@ class NodeDistances:
 
     @cached_property
     def _matrix(self):
-        """The static graph's (n, n) sparse matrix of edge lengths."""
-        return GraphQuery(self.graph, [], []).matrix[: self.graph.n_static_nodes, : self.graph.n_static_nodes].tocsr()
+        """The static graph's (n, n) sparse matrix of edge lengths (the all-pairs table has always been computed
+        on a fresh query's; a drawn scene's Dijkstras take the one the graph was built with, the same edges)."""
+        n = self.graph.n_static_nodes
+        if not self.all_pairs:
+            return self.graph.static_matrix.tocsr()
+        return GraphQuery(self.graph, [], []).matrix[:n, :n].tocsr()
 
     def to_goal(self, node: np.ndarray, last: np.ndarray) -> np.ndarray:
         """Every static node's shortest distance to a goal whose last legs leave nodes ``node`` with lengths

@@ -164,27 +164,30 @@ def _draw(dist: SceneDistribution, seed: int) -> Scene:
     c, gap = dist.clearance, dist.min_gap
     n = int(rng.integers(dist.n_obstacles[0], dist.n_obstacles[1] + 1))
     weights = np.asarray(dist.kinds) / sum(dist.kinds)
+    cdf = weights.cumsum()
+    cdf /= cdf[-1]  # what rng.choice(3, p=weights) draws from, one uniform a draw (the same stream, faster)
     centers, radii = np.zeros((n, 2)), np.zeros(n)
     obstacles = []
     for k in range(n):
         for _ in range(MAX_TRIES_PER_OBSTACLE // PLACE_BLOCK):
             r = rng.uniform(*dist.radius, PLACE_BLOCK)
             wall = r + c + gap
-            p = rng.uniform(0.0, 1.0, (PLACE_BLOCK, 2))
-            p = np.c_[x0 + wall + p[:, 0] * np.maximum(x1 - x0 - 2 * wall, 0), y0 + wall + p[:, 1] * np.maximum(y1 - y0 - 2 * wall, 0)]
+            u = rng.uniform(0.0, 1.0, (PLACE_BLOCK, 2))
+            px = x0 + wall + u[:, 0] * np.maximum(x1 - x0 - 2 * wall, 0)
+            py = y0 + wall + u[:, 1] * np.maximum(y1 - y0 - 2 * wall, 0)
             ok = (x1 - x0 >= 2 * wall) & (y1 - y0 >= 2 * wall)
             if k:
-                apart = np.hypot(p[:, None, 0] - centers[None, :k, 0], p[:, None, 1] - centers[None, :k, 1])
+                apart = np.hypot(px[:, None] - centers[None, :k, 0], py[:, None] - centers[None, :k, 1])
                 ok &= (apart >= r[:, None] + radii[None, :k] + 2 * c + gap).all(axis=1)
             hit = np.flatnonzero(ok)
             if len(hit):
-                centers[k], radii[k] = p[hit[0]], r[hit[0]]
+                centers[k], radii[k] = (px[hit[0]], py[hit[0]]), r[hit[0]]
                 break
         else:
             raise SceneError(f"scene distribution {dist.name!r}, seed {seed}: placed {k} of {n} obstacles of radius "
                              f"{dist.radius[0]:g}-{dist.radius[1]:g} with gap {gap:g} in {dist.bounds}; they do not "
                              f"fit: ask for fewer, smaller ones or a smaller gap")
-        obstacles.append(_obstacle(rng, KINDS[int(rng.choice(3, p=weights))], centers[k], radii[k], k + 1))
+        obstacles.append(_obstacle(rng, KINDS[int(cdf.searchsorted(rng.random(), side="right"))], centers[k], radii[k], k + 1))
     return Scene(tuple(obstacles), bounds=dist.bounds, clearance=c, name=f"{dist.name}-{seed}")
 
 
@@ -205,7 +208,7 @@ def _obstacle(rng: np.random.Generator, kind: str, centre: np.ndarray, r: float,
         gaps = MIN_VERTEX_GAP + (2 * math.pi - k * MIN_VERTEX_GAP) * rng.dirichlet(np.ones(k))
         if gaps.max() < math.pi:
             angles = rng.uniform(0, 2 * math.pi) + np.cumsum(gaps)
-            return Polygon.convex(centre + r * np.c_[np.cos(angles), np.sin(angles)], id=oid)
+            return Polygon.convex(centre + r * np.stack([np.cos(angles), np.sin(angles)], axis=1), id=oid)
 
 
 def _pair(value, what: str) -> tuple[float, float]:

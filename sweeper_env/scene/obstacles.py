@@ -143,10 +143,11 @@ class Polygon(Obstacle):
         where that check fails (which then names the problem)."""
         v = np.array(vertices, dtype=float)
         if v.ndim == 2 and v.shape[0] >= 3 and v.shape[1] == 2 and np.isfinite(v).all():
-            e = np.roll(v, -1, axis=0) - v
-            turns = _cross(e, np.roll(e, -1, axis=0))
+            e = np.concatenate([v[1:], v[:1]]) - v
+            nxt = np.concatenate([e[1:], e[:1]])
+            turns = e[:, 0] * nxt[:, 1] - e[:, 1] * nxt[:, 0]
             heading = np.arctan2(e[:, 1], e[:, 0])
-            total = np.sum(np.mod(np.diff(np.append(heading, heading[0])), TWO_PI))
+            total = np.mod(np.concatenate([heading[1:], heading[:1]]) - heading, TWO_PI).sum()
             if (turns > 1e-9 * np.abs(v).max()).all() and abs(total - TWO_PI) <= 1e-6:
                 poly = object.__new__(cls)
                 for key, value in (("vertices", v), ("name", name), ("id", id)):
