@@ -35,8 +35,7 @@ class SweeperEnv(gym.Env):
 
     | option | default | meaning |
     |---|---|---|
-    | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart) |
-    | `task` (cont.) | | `scenes`, `scenes-dense`: the random task on a new seeded scene at every reset (`scene="random"`, `"random-dense"`) |
+    | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart); `scenes`, `scenes-dense`: random on a new seeded scene at every reset (`scene="random"`, `"random-dense"`) |
     | `scene` | CUMCM-2012 | a `Scene`, a scene file, or a scene distribution: `"random"` (a new seeded scene at every reset: 10-14 convex polygons, rectangles and discs in 800 x 800, the CUMCM scene's density, every passage >= 10 wide), `"random-dense"` (20-26 smaller obstacles, passages >= 2 wide) or a `SceneDistribution`; a distribution takes a random task |
     | `scene_params` | `None` | with a distribution: its parameters changed, e.g. `{"n_obstacles": [5, 8], "radius": [20, 60], "kinds": [polygon, rectangle, circle weights], "min_gap": 4}` |
     | `obs_mode` | `"flat"` | `"flat"` (one `Box`), `"dict"` (the same entries by name, in the same order) or `"goal"` (Gymnasium-Robotics' `observation` / `achieved_goal` / `desired_goal`, with a sparse reward and `compute_reward`, for HER) |
