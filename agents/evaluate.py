@@ -39,7 +39,10 @@ def run_config(model: FilePath) -> dict:
     model = FilePath(model)
     for cfg in (model.with_suffix(".json"), model.parent / "config.json", model.parent.parent / "config.json"):
         if cfg.exists():
-            return dict(json.loads(cfg.read_text()))
+            data = dict(json.loads(cfg.read_text()))
+            # a run's best_model.json beside best_model.zip is its selection record, not its settings
+            if cfg.name == "config.json" or "env_kwargs" in data:
+                return data
     zoo = sorted(model.parent.glob("*/args.yml"))
     return zoo_config(zoo[0]) if zoo else {}
 

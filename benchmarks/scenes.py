@@ -28,7 +28,6 @@ import numpy as np
 import sweeper_env  # noqa: F401  (registers the ids)
 from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import SweeperCore
-from sweeper_env.scene import SCENE_DISTRIBUTIONS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from env_speed import bare_pymunk  # noqa: E402

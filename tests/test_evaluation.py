@@ -150,3 +150,18 @@ def test_berth_pools_seeds_by_margin_and_refuses_a_malformed_spec(tmp_path, caps
                        "--plot", str(tmp_path / "out.png")]) == 0
     assert json.loads((tmp_path / "out.json").read_text())["rows"][0]["margin"] == 1.0
     assert (tmp_path / "out.png").stat().st_size > 0
+
+
+def test_a_run_folders_best_model_reads_the_runs_settings_not_its_selection_record(tmp_path):
+    """train.py keeps best_model.json (the kept checkpoint's rank) beside best_model.zip: the settings the model
+    is evaluated with are still the run's config.json (the route hint, say), a shipped <model>.json's where
+    that is what lies beside it."""
+    import json
+
+    from agents.evaluate import run_config
+
+    (tmp_path / "config.json").write_text(json.dumps({"algo": "ppo", "env_kwargs": {"task": "scenes", "route_hint": True}}))
+    (tmp_path / "best_model.json").write_text(json.dumps({"timesteps": 800000, "success_rate": 0.98}))
+    assert run_config(tmp_path / "best_model.zip")["env_kwargs"]["route_hint"] is True
+    (tmp_path / "shipped.json").write_text(json.dumps({"algo": "ppo", "env_kwargs": {"task": "random"}}))
+    assert run_config(tmp_path / "shipped.zip")["env_kwargs"] == {"task": "random"}
