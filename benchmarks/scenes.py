@@ -9,7 +9,9 @@ and the bare Pymunk loop of ``benchmarks/env_speed.py``:
   the same split into those parts; a reset that replays the scene it is on (``scene_seed`` option); and a
   fixed-scene reset;
 - steps/s of uniform random actions (speed limiter on), the time of ``step()`` alone and with the resets
-  the episodes end in, on drawn scenes and on the fixed scene.
+  the episodes end in, on drawn scenes and on the fixed scene;
+- a good policy's workload (``--good``): the tracker's recorded actions on new scenes replayed in a fresh
+  process, every success judged against its exact fastest time, beside the random actions' rate.
 
 Numbers are for the machine it runs on, under whatever else it is running; say which when quoting them.
 """
@@ -110,10 +112,62 @@ def steps(env_id: str, n: int, seed: int = 0) -> dict:
             "episode_steps": n / max(episodes, 1)}
 
 
+_REPLAY = """
+import json, sys, time
+import gymnasium as gym, numpy as np
+import sweeper_env
+episodes = json.load(open(sys.argv[1]))
+env = gym.make("sweeper_env/SweeperScenes-v0")
+env.reset(seed=0, options={"scene_seed": 1})
+steps, wins, t = 0, 0, time.perf_counter()
+for ep in episodes:
+    env.reset(seed=ep["seed"], options={"scene_seed": ep["scene_seed"]})
+    for a in ep["actions"]:
+        _, _, term, trunc, info = env.step(np.asarray(a, np.float32))
+        steps += 1
+        if term or trunc:
+            break
+    wins += bool(info["is_success"]) and info["time_ratio"] > 0
+print(json.dumps({"steps_per_s": steps / (time.perf_counter() - t), "judged_successes": wins, "episodes": len(episodes)}))
+"""
+
+
+def good_policy(n: int, first: int) -> dict:
+    """A good policy's workload: the tracker's actions on ``n`` new scenes, recorded here, then replayed in a
+    fresh process (nothing cached) with resets, each success judged against its exact fastest time
+    (``optimal_time="fastest"``, the yardstick a drawn scene's episode pays for)."""
+    import subprocess
+    import tempfile
+
+    from sweeper_agents.registry import make_agent  # the agents package, installed
+
+    env, tracker = gym.make("sweeper_env/SweeperScenes-v0"), make_agent("tracker")
+    episodes = []
+    for k in range(n):
+        obs, _ = env.reset(seed=k, options={"scene_seed": first + k})
+        tracker.reset(env)
+        actions = []
+        while True:
+            a = tracker.act(obs, env)
+            actions.append([float(x) for x in a])
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+        episodes.append({"seed": k, "scene_seed": first + k, "actions": actions})
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        json.dump(episodes, f)
+    root = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run([sys.executable, "-c", _REPLAY, f.name], capture_output=True, text=True, check=True,
+                         cwd=root).stdout
+    Path(f.name).unlink()
+    return json.loads(out.strip().splitlines()[-1])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--resets", type=int, default=100)
     ap.add_argument("--steps", type=int, default=20_000)
+    ap.add_argument("--good", type=int, default=20, help="episodes of the tracker's replayed workload (0: none)")
     ap.add_argument("--json", type=Path, help="write the figures here")
     args = ap.parse_args(argv)
     bare = bare_pymunk(3000)
@@ -142,6 +196,11 @@ def main(argv=None) -> int:
         print(f"{env_id.split('/')[1]:<42} {s['steps_per_s']:8,.0f} {s['steps_per_s'] / fixed['steps_per_s']:8.2f} "
               f"{s['with_resets_per_s']:8,.0f} {s['with_resets_per_s'] / fixed['with_resets_per_s']:8.2f} "
               f"{s['episode_steps']:7.0f}")
+    if args.good:
+        out["good_policy"] = g = good_policy(args.good, FIRST_SEED + 3_000_000)
+        random_rate = out["steps"]["sweeper_env/SweeperScenes-v0"]["with_resets_per_s"]
+        print(f"{'tracker replayed, new scenes (+resets)':<42} {g['steps_per_s']:8,.0f} {'':>8} "
+              f"{g['steps_per_s'] / random_rate:8.2f}x random  ({g['judged_successes']} of {g['episodes']} judged)")
     if args.json:
         args.json.write_text(json.dumps(out, indent=1))
     return 0

@@ -337,10 +337,10 @@ def test_queries_may_name_a_scene_file(tmp_path):
 def test_the_scenes_benchmark_runs_and_prints_every_row(tmp_path):
     """A smoke run (figures are the benchmark's business, not a test's): every row is there."""
     root = __import__("pathlib").Path(__file__).resolve().parents[1]
-    out = subprocess.run([sys.executable, str(root / "benchmarks" / "scenes.py"), "--resets", "2", "--steps", "60",
+    out = subprocess.run([sys.executable, str(root / "benchmarks" / "scenes.py"), "--resets", "2", "--steps", "60", "--good", "1",
                           "--json", str(tmp_path / "b.json")], capture_output=True, text=True, check=True).stdout
     for row in ("fixed scene (SweeperRandom-v0)", "SweeperScenes-v0: new scene", "SweeperScenesDense-v0: same scene again",
-                "of which (medians)", "SweeperScenesDense-v0  "):
+                "of which (medians)", "tracker replayed, new scenes", "(1 of 1 judged)"):
         assert row.strip() in out
     figures = json.loads((tmp_path / "b.json").read_text())
     assert figures["sweeper_env/SweeperScenes-v0"]["new_scene"]["n"] == 2

@@ -204,9 +204,8 @@ def choose_scene(config: EnvConfig, rng: np.random.Generator, options: dict[str,
         return -1, config.scene
     if seed is None:
         seed = int(rng.integers(HELD_OUT_SEED))
-    elif isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"reset option 'scene_seed' must be a whole number >= 0, got {seed!r}")
-    return int(seed), config.scenes.draw(int(seed))
+    scene = config.scenes.draw(seed)  # which checks the seed (a SceneError, a ValueError, names it)
+    return int(seed), scene
 
 
 @lru_cache(maxsize=16)

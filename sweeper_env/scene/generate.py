@@ -153,7 +153,7 @@ class SceneDistribution:
     def draw(self, seed: int) -> Scene:
         """The scene of ``seed`` (a whole number >= 0)."""
         if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise SceneError(f"scene_seed must be a whole number >= 0, got {seed!r}")
+            raise SceneError(f"'scene_seed' must be a whole number >= 0, got {seed!r}")
         return _draw(self, int(seed))
 
 
