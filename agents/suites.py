@@ -27,7 +27,7 @@ from sweeper_env.tasks import TASKS
 
 SUITES = Path(__file__).parent / "suites"
 #: What a query may hold.
-QUERY_KEYS = ("scene_seed", "scene", "start", "heading", "goal")
+QUERY_KEYS = ("scene_seed", "scene", "start", "heading", "goal", "movers")
 
 
 def draw(episodes: int, seed: int, task: str = "random", scene_seed: int | None = None, **env_kwargs) -> list[dict]:
@@ -40,15 +40,18 @@ def draw(episodes: int, seed: int, task: str = "random", scene_seed: int | None 
     out, k = [], 0
     while len(out) < episodes:
         options = {"scene_seed": scene_seed + len(out)} if drawn else None
-        points, heading, _ = env.draw_episode(seed=seed + k, options=options)
+        drawn_episode = env.draw_episode(seed=seed + k, options=options)
+        points, heading, _ = drawn_episode
         k += 1
         try:
             planner_for(env.unwrapped.scene).shortest(points[0], points[1], heading)
         except PlanningError:
             continue  # the 1 drawn heading in 1,000 with no legal path: no yardstick
-        out.append({**options, **{"start": [float(v) for v in points[0]], "heading": float(heading),
-                                  "goal": [float(v) for v in points[1]]}} if drawn else
-                   {"start": [float(v) for v in points[0]], "heading": float(heading), "goal": [float(v) for v in points[1]]})
+        query = {**(options or {}), "start": [float(v) for v in points[0]], "heading": float(heading),
+                 "goal": [float(v) for v in points[1]]}
+        if env.config.has_movers:  # each entry spells its movers out: the suite does not depend on the sampler
+            query["movers"] = [m.to_dict() for m in drawn_episode.movers]
+        out.append(query)
     return out
 
 
@@ -109,7 +112,7 @@ def on_drawn_scenes(queries: list[dict]) -> bool:
 
 def query_options(query: dict) -> dict:
     """A query as the reset options of its episode."""
-    return {key: (int(v) if key == "scene_seed" else float(v) if key == "heading" else v if key == "scene"
+    return {key: (int(v) if key == "scene_seed" else float(v) if key == "heading" else v if key in ("scene", "movers")
                   else np.asarray(v, float)) for key, v in query.items()}
 
 
@@ -140,6 +143,13 @@ def validate(queries: list[dict], source, scene=None, scenes="random") -> list[d
             planner.shortest(start, goal, heading)
         except PlanningError as exc:
             raise ValueError(f"{where}: no legal path ({exc})") from None
+        if "movers" in q:
+            from sweeper_env.scene.movers import check_movers
+
+            try:
+                check_movers(q["movers"], scene.bounds)
+            except ValueError as exc:
+                raise ValueError(f"{where}: {exc}") from None
     return queries
 
 
@@ -160,7 +170,8 @@ def main(argv=None) -> int:
         ap.error(str(exc))
     rows = [json.dumps({**({"scene_seed": q["scene_seed"]} if "scene_seed" in q else {}),
                         "start": [round(v, 6) for v in q["start"]], "heading": round(q["heading"], 9),
-                        "goal": [round(v, 6) for v in q["goal"]]}) for q in queries]
+                        "goal": [round(v, 6) for v in q["goal"]], **({"movers": q["movers"]} if "movers" in q else {})})
+            for q in queries]
     args.out.write_text("[\n " + ",\n ".join(rows) + "\n]\n")  # one query a line
     print(f"wrote {args.episodes} queries to {args.out}", file=sys.stderr)
     return 0

@@ -36,3 +36,6 @@ sweeper_env/SweeperRandom-v0: &generalist
 # drawn scenes: the generalist's cloning and DAgger, its queries drawn on the scenes themselves
 sweeper_env/SweeperScenes-v0: *generalist
 sweeper_env/SweeperScenesDense-v0: *generalist
+# moving obstacles: fine-tuning the CUMCM generalist (random.zip) is the recipe (docs/results/moving.md);
+# cloning, where asked for, clones the static tracker
+sweeper_env/SweeperMoving-v0: *generalist

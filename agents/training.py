@@ -49,7 +49,7 @@ def curve_episodes(task, env_kwargs: dict, count: int = 5, queries: Path | None 
     if task.random or queries is not None:
         from .suites import SUITES, load
 
-        default = f"{task.name}-train-30.json" if task.scene is not None else "random-train-30.json"
+        default = f"{task.name}-train-30.json" if task.scene is not None or task.movers else "random-train-30.json"
         return {"queries": load(queries or SUITES / default)}
     from sweeper_env.env import SweeperEnv
 

@@ -2,7 +2,8 @@
 
 A task is either a fixed sequence of the scene's named points (``"O-A"``: from O to A; ``"O-A-B-C-O"``: the
 tour, waypoints in order) or random (start, heading and goal drawn at every reset: ``"random"`` on the CUMCM-2012 scene, ``"scenes"``
-and ``"scenes-dense"`` on a new seeded scene at every reset as well). This is the one
+and ``"scenes-dense"`` on a new seeded scene at every reset as well, ``"moving"`` among moving obstacles drawn at
+every reset). This is the one
 list of tasks; the planner's table, the environment, train.py and the evaluation all read it.
 """
 
@@ -30,6 +31,8 @@ class Task:
     #: the scene distribution its episodes draw their scenes from (``"random"``: a new map every episode);
     #: None: the env's ``scene`` (the CUMCM-2012 scene by default)
     scene: str | None = None
+    #: its moving obstacles (``"random"``: drawn at every reset, the env's ``movers``); None: none
+    movers: str | None = None
 
     @property
     def random(self) -> bool:
@@ -46,6 +49,7 @@ TASKS: dict[str, Task] = {
         Task("random", (), "sweeper_env/SweeperRandom-v0"),
         Task("scenes", (), "sweeper_env/SweeperScenes-v0", scene="random"),
         Task("scenes-dense", (), "sweeper_env/SweeperScenesDense-v0", scene="random-dense"),
+        Task("moving", (), "sweeper_env/SweeperMoving-v0", movers="random"),
     )
 }
 #: The paper's four tasks (fixed points), in the order the tables print them.

@@ -90,7 +90,7 @@ scene_data = with_unknown_key(st.fixed_dictionaries({
     "obstacles": st.sampled_from([2, 3, 1, 0]).flatmap(
         lambda n: st.lists(st.one_of(polygon_entry(), circle_entry), min_size=n, max_size=n)),
 }, optional={"points": st.dictionaries(st.sampled_from("OAB"), mostly(st.tuples(number, number)), max_size=2),
-             "version": mostly(st.just(1), st.sampled_from([2, "1"]))}))
+             "version": mostly(st.sampled_from([1, 2]), st.sampled_from([3, "1"]))}))
 
 
 def check_scene(data: dict, scene) -> None:

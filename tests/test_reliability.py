@@ -72,7 +72,7 @@ def test_bad_polygons_are_refused_naming_the_vertex(vertices, message):
     ({"colour": "red"}, r"unknown scene keys \['colour'\]; scene keys are \['version', "),
     ({"obstacles": [{"type": "circle", "centre": [50, 50], "radius": 5}]}, r"unknown keys \['centre'\]; a circle takes"),
     ({"obstacles": [{"type": "polygon", "vertex": SQUARE}]}, r"unknown keys \['vertex'\]"),
-    ({"version": 2}, r"'version' 2 is not supported; this sweeper-env reads versions \[1\]"),
+    ({"version": 3}, r"'version' 3 is not supported; this sweeper-env reads versions \[1, 2\]"),
     ({"version": "1"}, "not supported"),
     ({"clearance": "10"}, "'clearance' must be a finite number > 0, got '10'"),
     ({"clearance": 0}, "'clearance' must be a finite number > 0"),  # with 0 every path went through obstacles

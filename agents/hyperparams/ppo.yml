@@ -46,3 +46,5 @@ sweeper_env/SweeperScenes-v0: &scenes
   target_kl: 0.02
   policy_kwargs: "dict(net_arch=[256, 256])"
 sweeper_env/SweeperScenesDense-v0: *scenes
+# moving obstacles: the generalist's settings, fine-tuned from random.zip (docs/results/moving.md)
+sweeper_env/SweeperMoving-v0: *scenes

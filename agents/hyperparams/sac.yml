@@ -32,3 +32,6 @@ sweeper_env/SweeperScenes-v0:
 sweeper_env/SweeperScenesDense-v0:
   <<: *default
   n_timesteps: 2000000
+sweeper_env/SweeperMoving-v0:
+  <<: *default
+  n_timesteps: 2000000

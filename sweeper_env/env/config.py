@@ -17,7 +17,9 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from sweeper_env.robot import speed_limit
-from sweeper_env.scene import SCENE_DISTRIBUTIONS, Scene, SceneDistribution, default_scene, load_scene, scene_distribution
+from sweeper_env.scene import (SCENE_DISTRIBUTIONS, Scene, SceneDistribution, SceneError, default_scene, load_scene,
+                               scene_distribution)
+from sweeper_env.scene.movers import check_movers
 from sweeper_env.tasks import Task, get_task
 
 #: Starts and goals of the random task are at least this far apart.
@@ -55,6 +57,11 @@ class EnvConfig:
     optimal_time: str = "fastest"
     max_episode_steps: int | None = None
     route_hint: bool = False
+    movers: str | tuple | list | None = None
+    n_movers: int = 3
+    observe_movers: int = 0
+    lidar_rate: bool = False
+    mover_baseline: bool = True
     #: derived in __post_init__ (not options)
     task_spec: Task = field(init=False, repr=False, compare=False)
     #: the scene distribution a reset draws from (None: the one scene of ``scene``, always); ``scene`` is then
@@ -83,7 +90,7 @@ class EnvConfig:
         n = self.n_rays
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
             raise ValueError(f"n_rays must be a non-negative integer, got {n!r}")
-        for name in ("terminate_on_violation", "speed_limiter", "route_hint"):
+        for name in ("terminate_on_violation", "speed_limiter", "route_hint", "lidar_rate", "mover_baseline"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         heading = self.start_heading
@@ -131,13 +138,49 @@ class EnvConfig:
         for name in ("control_period", "lidar_range", "lidar_fov_deg", "goal_tolerance", "time_limit_factor",
                      "shaping", "near_penalty", "near_margin", "safety_margin", "field_spacing"):
             set_(self, name, float(getattr(self, name)))
-        for name in ("terminate_on_violation", "speed_limiter", "route_hint"):
+        for name in ("terminate_on_violation", "speed_limiter", "route_hint", "lidar_rate", "mover_baseline"):
             set_(self, name, bool(getattr(self, name)))
+        self._check_movers(scene)
         set_(self, "n_rays", int(self.n_rays))
         if self.penalty is not None:
             set_(self, "penalty", float(self.penalty))
         if m is not None:
             set_(self, "max_episode_steps", int(m))
+
+    def _check_movers(self, scene: Scene) -> None:
+        """``movers``: None (the scene file's movers, if it declares any; else the task's), "random" (``n_movers``
+        drawn at every reset) or a list of specs, checked here (errors name the mover)."""
+        set_ = object.__setattr__
+        for name in ("n_movers", "observe_movers"):
+            n = getattr(self, name)
+            if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {n!r}")
+            set_(self, name, int(n))
+        movers = self.movers
+        if movers is None:
+            movers = scene.movers if scene.movers else self.task_spec.movers
+        if movers is None:
+            if self.observe_movers or self.lidar_rate:
+                raise ValueError("observe_movers and lidar_rate observe moving obstacles; give movers='random' (or a list "
+                                 "of mover specs), or use sweeper_env/SweeperMoving-v0")
+            return
+        if isinstance(movers, str):
+            if movers != "random":
+                raise ValueError(f"movers must be None, 'random' or a list of mover specs, got {movers!r}")
+        else:
+            try:
+                movers = check_movers(movers, scene.bounds)
+            except SceneError as exc:
+                raise ValueError(f"movers: {exc}") from None
+            if self.scenes is not None:
+                raise ValueError("movers given as specs have fixed trajectories, which a drawn scene's obstacles may cross; "
+                                 "use movers='random' with a scene distribution")
+        set_(self, "movers", movers)
+
+    @property
+    def has_movers(self) -> bool:
+        """Whether episodes have moving obstacles (the mover info keys and rules are on)."""
+        return self.movers is not None
 
     @classmethod
     def from_kwargs(cls, **kwargs) -> "EnvConfig":

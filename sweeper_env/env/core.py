@@ -22,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from sweeper_env import kernels
-from sweeper_env.env import rules
+from sweeper_env.env import moving, rules
 from sweeper_env.kernels import step as ks
 from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.episode import NO_VALUE, Cause, Episode, RobotState, episode_summary
@@ -38,6 +38,10 @@ GOES_ON, GOAL, COLLISION, ROLLOVER, OUT_OF_BOUNDS, TIME_LIMIT = tuple(Cause)
 INFO_KEYS = ("elapsed_time", "distance", "clearance", "speed", "speed_limit", "speed_limited", "cost", "stage",
              "is_success", "start", "start_heading", "goal", "start_distance", "scene_seed", "cause", "path_length",
              "path_time", "min_clearance", "total_cost", "optimal_length", "optimal_time", "length_ratio", "time_ratio")
+#: The info keys an env with movers adds (after the others): the static optimum (the exact fastest time
+#: ignoring the movers, a lower bound) and the baseline planner's time among them, with the episode's time
+#: against each; NO_VALUE until a success, ``baseline_time`` NaN where no route admits a speed profile.
+MOVER_INFO_KEYS = ("static_optimal_time", "time_ratio_static", "baseline_time", "time_ratio_baseline")
 #: The core's names for rows of its packed state.
 _ROW_NAMES = ("x", "y", "heading", "speed", "curvature", "time", "distance", "cost", "here", "min_clearance", "potential",
               "time_limit", "penalty", "stage", "steps")
@@ -136,6 +140,10 @@ class SweeperCore:
         self.compiled = kernels.AVAILABLE
         self._everyone = np.ones(self.n, np.bool_)
         self._corners: np.ndarray | None = None  # the route corners at the robots' positions, once computed
+        #: each robot's movers (sweeper_env.env.moving.MoverState; None where the config has none)
+        self.mover_states: list = [None] * self.n
+        #: each robot's lidar ranges before its last step (the ``lidar_rate`` part's reference)
+        self.ranges_before: np.ndarray | None = None
 
     def _name_rows(self) -> None:
         f, i = self.state_f, self.state_i
@@ -184,6 +192,11 @@ class SweeperCore:
         self.start_xy[i], self.goal_xy[i] = ep.start, ep.goal
         self.start_heading[i], self.start_distance[i] = ep.heading, ep.start_distance
         self.rows.hold(i, ep.distance_to_go)
+        if self.config.has_movers:
+            self.mover_states[i] = state = moving.MoverState(ep.movers)
+            here = min(here, state.clearance(float(ep.start[0]), float(ep.start[1])))
+            if self.ranges_before is not None:
+                self.ranges_before[i] = np.nan  # no step yet: the rate is 0 (see lidar_rates)
         self.here[i] = self.min_clearance[i] = here
         self.potential[i] = ep.start_distance
 
@@ -221,11 +234,17 @@ class SweeperCore:
         }
         if self.config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
             out["penalty"] = self.penalty[rows].copy()
+        if self.config.has_movers:
+            for key in MOVER_INFO_KEYS:
+                out[key] = never.copy()
         return out
 
     def summary(self, i: int, cause: Cause) -> dict:
         """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""
-        return episode_summary(self.robot_state(i), self.episodes[i], cause, self.config.optimal_time)
+        out = episode_summary(self.robot_state(i), self.episodes[i], cause, self.config.optimal_time)
+        if self.config.has_movers:
+            out.update(mover_summary(out, self.episodes[i], self.config))
+        return out
 
     # -- step ------------------------------------------------------------------------------------------
 
@@ -234,7 +253,14 @@ class SweeperCore:
         robots not live keep their state and get a zero reward."""
         live = self._everyone if live is None else np.ascontiguousarray(live, np.bool_)
         self.aimed = np.ascontiguousarray(self.next_target())
+        if self.config.has_movers:
+            before = (self.x.copy(), self.y.copy(), self.heading.copy(), self.time.copy())
+            if self.config.lidar_rate:
+                self.ranges_before = np.where(live[:, None], self.lidar_ranges(), self.ranges_before
+                                              if self.ranges_before is not None else np.nan)
         s = rules.drive(self, np.ascontiguousarray(actions, np.float64), live)
+        if self.config.has_movers:
+            moving.check_period(self, s, before, live)
         gathered, self._corners = self.rows.gather(self.x, self.y, self.stage, self.next_target(), self.config.route_hint,
                                                    self.compiled)
         if self.compiled:
@@ -301,8 +327,16 @@ class SweeperCore:
     def lidar_ranges(self) -> np.ndarray:
         """(N, n_rays) ranges to the first obstacle or wall along each ray."""
         cfg = self.config
-        return self.world.lidars(self.x, self.y, self.heading, cfg.n_rays, cfg.lidar_range, cfg.lidar_fov,
-                                 outside=self.here >= 0)
+        ranges = self.world.lidars(self.x, self.y, self.heading, cfg.n_rays, cfg.lidar_range, cfg.lidar_fov,
+                                   outside=self.here >= 0)
+        return moving.patch_ranges(self, ranges) if cfg.has_movers else ranges
+
+    def lidar_rates(self) -> np.ndarray:
+        """(N, n_rays): each ray's range change over the last step, / lidar range (0 before the first step)."""
+        now = self.lidar_ranges()
+        if self.ranges_before is None:
+            return np.zeros_like(now)
+        return np.nan_to_num((now - self.ranges_before) / self.config.lidar_range, nan=0.0)
 
     def potentials(self) -> np.ndarray:
         """The shaping potential at every robot's position, for its current stage."""
@@ -313,6 +347,20 @@ class SweeperCore:
         if self._corners is None:
             self._corners = self.rows.gather(self.x, self.y, self.stage, self.next_target(), True, self.compiled)[1]
         return self._corners
+
+
+def mover_summary(summary: dict, episode: Episode, config: EnvConfig) -> dict:
+    """The mover keys of an episode's end: against the static optimum, and the baseline's (computed at a
+    success, unless ``mover_baseline`` is off)."""
+    out = dict.fromkeys(MOVER_INFO_KEYS, NO_VALUE)
+    if not summary["is_success"] or summary["optimal_time"] == NO_VALUE:
+        return out
+    out["static_optimal_time"], out["time_ratio_static"] = summary["optimal_time"], summary["time_ratio"]
+    if config.mover_baseline:
+        base = episode.baseline(config)
+        out["baseline_time"] = base
+        out["time_ratio_baseline"] = summary["path_time"] / base if np.isfinite(base) else float("nan")
+    return out
 
 
 def new_world(config: EnvConfig) -> World:

@@ -33,6 +33,7 @@ class Episode:
     penalty: float
     distance_to_go: object  # .at(x, y, stage) -> float: the shaping potential (shortest distance-to-go)
     start_distance: float  # the potential at the start: the shortest heading-free distance to go
+    movers: tuple = ()  # the episode's moving obstacles (sweeper_env.scene.movers.Mover)
     _lazy: dict = field(default_factory=dict, repr=False)
 
     @property

@@ -11,6 +11,7 @@ entry to :func:`default_parts`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import numpy as np
@@ -97,6 +98,29 @@ def route_part() -> Part:
     corner"; this is that corner, not the path: from it on the policy still has to find its way.
     """
     return Part("route", 3, -1.0, 1.0, _route)
+
+
+def _movers(c, k: int) -> np.ndarray:
+    from sweeper_env.env import moving
+
+    return moving.nearest_movers(c, k)
+
+
+def _lidar_rate(c) -> np.ndarray:
+    return c.lidar_rates()
+
+
+def movers_part(k: int) -> Part:
+    """The ``k`` nearest movers (``observe_movers=k``): presence, offset and velocity in the robot frame, size;
+    HighwayEnv's kinematics observation, padded with zeros (:func:`sweeper_env.env.moving.nearest_movers`)."""
+    from sweeper_env.env.moving import MOVER_FEATURES
+
+    return Part("movers", MOVER_FEATURES * k, -1.0, 1.0, partial(_movers, k=k))
+
+
+def lidar_rate_part(n_rays: int) -> Part:
+    """Each ray's range change over the last step / lidar range (``lidar_rate=True``): how fast things close in."""
+    return Part("lidar_rate", n_rays, -1.0, 1.0, _lidar_rate)
 
 
 def default_parts(n_rays: int) -> list[Part]:
@@ -194,6 +218,11 @@ class Observation:
         ks.observe(core.state_f, core.state_i, core.targets, core.n_targets, core.route_corners() if route else _NO_CORNERS,
                    route, ray_offsets(cfg.n_rays, cfg.lidar_fov), core.params, *core.world.lidar_arrays, self.low,
                    self.high, np.empty((3, cfg.n_rays)), out)
+        if cfg.has_movers:  # the compiled lidar sees the static world; the movers are each robot's own
+            from sweeper_env.env import moving
+
+            lidar = self.index("lidar")
+            out[:, lidar] = moving.patch_ranges(core, out[:, lidar].astype(np.float64), cfg.lidar_range)
         for p, s in zip(self.parts[self.compiled_parts:], self._slices[self.compiled_parts:]):
             out[:, s] = np.clip(p.batch(core), self.low[s], self.high[s])
         return out

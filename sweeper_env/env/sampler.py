@@ -22,6 +22,7 @@ from sweeper_env.pieces import Line
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import GoalPotential, TourPotential
 from sweeper_env.scene import HELD_OUT_SEED, Scene, SceneError, load_scene
+from sweeper_env.scene.movers import RANDOM_MOVERS, check_movers
 from sweeper_env.tasks import task_points
 from sweeper_env.world import World
 
@@ -30,10 +31,17 @@ MAX_DRAWS = 1000
 #: Random points are drawn (and checked) this many at a time.
 DRAW_BLOCK = 8
 #: The reset options an episode takes (``scene_seed`` and ``scene``: :func:`choose_scene`).
-RESET_OPTIONS = ("start", "heading", "goal", "scene_seed", "scene")
+RESET_OPTIONS = ("start", "heading", "goal", "scene_seed", "scene", "movers")
 
-#: (points, heading, heading source): what a draw decides before the potential is built.
-Drawn = tuple
+
+class Drawn(tuple):
+    """(points, heading, heading source): what a draw decides before the potential is built; its ``movers``
+    are the episode's moving obstacles (empty without)."""
+
+    def __new__(cls, points, heading, source, movers: tuple = ()):
+        drawn = super().__new__(cls, (points, heading, source))
+        drawn.movers = movers
+        return drawn
 
 
 class EpisodeSampler:
@@ -84,7 +92,25 @@ class EpisodeSampler:
                 optimum.shortest(self.scene, points, heading)
             except PlanningError as exc:
                 raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        return points, heading, source
+        return Drawn(points, heading, source, self._movers(rng, points, options.get("movers")))
+
+    def _movers(self, rng: np.random.Generator, points: list, given) -> tuple:
+        """The episode's movers: the reset option's specs, the config's, or K drawn with ``rng`` (after the points
+        and heading, so the same seed gives the same episode with or without them)."""
+        cfg = self.config
+        if given is not None:
+            if not cfg.has_movers:
+                raise ValueError("reset option 'movers' needs an env built with movers (movers='random' or a list of "
+                                 "specs; the info keys and the observation are fixed when the env is built)")
+            try:
+                return check_movers(given, self.scene.bounds)
+            except SceneError as exc:
+                raise ValueError(f"reset option 'movers': {exc}") from None
+        if not cfg.has_movers:
+            return ()
+        if cfg.movers != "random":
+            return cfg.movers
+        return RANDOM_MOVERS.draw(rng, cfg.n_movers, self.scene, [points[0], *points[1:]])
 
     def finish(self, drawn: Drawn, potential: TourPotential | None = None) -> Episode:
         """The Episode of drawn (points, heading, source), with its shaping potential (built here unless
@@ -97,7 +123,8 @@ class EpisodeSampler:
         # None: one more than the time limit. A success returns -T + d0/v0 >= -limit + d0/v0 and a failure
         # at most d0/v0 - penalty, so every success beats every failure from the same start.
         penalty = cfg.penalty if cfg.penalty is not None else time_limit + 1.0
-        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance)
+        return Episode(self.scene, tuple(points), heading, source, time_limit, penalty, potential, start_distance,
+                       getattr(drawn, "movers", ()))
 
     def shared_potential(self, points: list[np.ndarray]) -> TourPotential | None:
         """The fixed task's potential, shared by all its episodes, when ``points`` are the task's own."""

@@ -12,7 +12,7 @@ from gymnasium import spaces
 from sweeper_env.env.config import EnvConfig
 from sweeper_env.env.core import SweeperCore
 from sweeper_env.env.episode import Cause, Episode, RobotState
-from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, route_part
+from sweeper_env.env.observation import EXTRA_PARTS, Observation, default_parts, lidar_rate_part, movers_part, route_part
 from sweeper_env.env.sampler import choose_scene
 from sweeper_env.env.rules import STRAIGHT
 from sweeper_env.scene import Scene, SceneDistribution
@@ -35,7 +35,7 @@ class SweeperEnv(gym.Env):
 
     | option | default | meaning |
     |---|---|---|
-    | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart); `scenes`, `scenes-dense`: random on a new seeded scene at every reset (`scene="random"`, `"random-dense"`) |
+    | `task` | `"O-A"` | `O-A`, `O-B`, `O-C`, `O-A-B-C-O` (waypoints count only in order), `random` (start and goal drawn at every reset, both >= 10 from obstacles, >= 50 apart); `scenes`, `scenes-dense`: random on a new seeded scene at every reset (`scene="random"`, `"random-dense"`); `moving`: random among moving obstacles (`movers="random"`) |
     | `scene` | CUMCM-2012 | a `Scene`, a scene file, or a scene distribution: `"random"` (a new seeded scene at every reset: 10-14 convex polygons, rectangles and discs in 800 x 800, the CUMCM scene's density, every passage >= 10 wide), `"random-dense"` (20-26 smaller obstacles, passages >= 2 wide) or a `SceneDistribution`; a distribution takes a random task |
     | `scene_params` | `None` | with a distribution: its parameters changed, e.g. `{"n_obstacles": [5, 8], "radius": [20, 60], "kinds": [polygon, rectangle, circle weights], "min_gap": 4}` |
     | `obs_mode` | `"flat"` | `"flat"` (one `Box`), `"dict"` (the same entries by name, in the same order) or `"goal"` (Gymnasium-Robotics' `observation` / `achieved_goal` / `desired_goal`, with a sparse reward and `compute_reward`, for HER) |
@@ -58,6 +58,11 @@ class SweeperEnv(gym.Env):
     | `optimal_time` | `"fastest"` | what `info["optimal_time"]` is: the exact fastest path's time for the episode's start, heading and goal (any task), or the shortest path's |
     | `max_episode_steps` | `None` | also truncate after this many steps, with the episode's summary (the registered ids set none: an episode ends at its own time limit) |
     | `route_hint` | `False` | add the `route` part: bearing (cos, sin) and distance / diagonal of the shortest route's next corner (not the path; `SweeperRandom-v0` turns it on) |
+    | `movers` | `None` | moving obstacles: `"random"` (`n_movers` drawn at every reset: discs and convex polygons on segments, circles and closed polylines, 1-3 units/s, their trajectories >= 10 plus their size from the start and goal), a list of mover specs (`{"shape": "disc", "radius": 12, "path": "segment", "points": [[x, y], [x, y]], "speed": 2, "phase": 0}`; `docs/moving.md`), or `None`: a scene file's movers, if it declares any (task `moving`: `"random"`) |
+    | `n_movers` | `3` | how many `movers="random"` draws |
+    | `observe_movers` | `0` | add the `movers` part: the K nearest movers' presence, offset and velocity in the robot frame and size (6 per mover, zeros where fewer) |
+    | `lidar_rate` | `False` | add the `lidar_rate` part: each ray's range change over the last step / lidar range |
+    | `mover_baseline` | `True` | with movers, compute the baseline planner's time at each success (`info["baseline_time"]`; off saves its cost in training) |
 
     ## Action Space
 
@@ -169,6 +174,11 @@ class SweeperEnv(gym.Env):
         optimal_time: str = "fastest",
         max_episode_steps: int | None = None,
         route_hint: bool = False,
+        movers: str | list | None = None,
+        n_movers: int = 3,
+        observe_movers: int = 0,
+        lidar_rate: bool = False,
+        mover_baseline: bool = True,
     ):
         # every option is validated once, into the config the core and the vector env share
         self.config = cfg = EnvConfig(
@@ -178,7 +188,8 @@ class SweeperEnv(gym.Env):
             speed_limiter=speed_limiter, start_heading=start_heading, shaping=shaping, penalty=penalty,
             near_penalty=near_penalty, near_margin=near_margin, safety_margin=safety_margin,
             field_spacing=field_spacing, optimal_time=optimal_time, max_episode_steps=max_episode_steps,
-            route_hint=route_hint)
+            route_hint=route_hint, movers=movers, n_movers=n_movers, observe_movers=observe_movers,
+            lidar_rate=lidar_rate, mover_baseline=mover_baseline)
         self.render_mode = render_mode
         self.core = SweeperCore(cfg, 1)
         self.task, self.scene, self.world = cfg.task_spec, cfg.scene, self.core.world
@@ -364,7 +375,12 @@ def row_info(batched: dict, i: int) -> dict:
 
 def observation_of(config: EnvConfig) -> Observation:
     """The observation of a configuration: the default parts, and the route hint where asked for."""
-    parts = default_parts(config.n_rays) + ([route_part()] if config.route_hint else []) + list(EXTRA_PARTS)
+    parts = default_parts(config.n_rays) + ([route_part()] if config.route_hint else [])
+    if config.observe_movers:
+        parts.append(movers_part(config.observe_movers))
+    if config.lidar_rate:
+        parts.append(lidar_rate_part(config.n_rays))
+    parts += list(EXTRA_PARTS)
     return Observation(parts, config.obs_mode)
 
 

@@ -32,9 +32,11 @@ DEFAULT_MIN_TURN_RADIUS = 10.0
 MAX_COORDINATE = 1e6
 
 #: Scene-file format versions this package reads; a file without "version" is version 1.
-SUPPORTED_VERSIONS = (1,)
+SUPPORTED_VERSIONS = (1, 2)
+#: The first version that may declare moving obstacles (``"movers"``).
+MOVERS_VERSION = 2
 #: The keys of a scene file, and of its "robot" object.
-SCENE_KEYS = ("version", "name", "description", "bounds", "clearance", "robot", "points", "obstacles")
+SCENE_KEYS = ("version", "name", "description", "bounds", "clearance", "robot", "points", "obstacles", "movers")
 ROBOT_KEYS = ("max_speed", "min_turn_radius")
 
 
@@ -62,6 +64,9 @@ class Scene:
     min_turn_radius: float = DEFAULT_MIN_TURN_RADIUS
     points: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     name: str = "scene"
+    #: moving obstacles (:class:`~sweeper_env.scene.movers.Mover`), the env's default ``movers``; the planner
+    #: reads none of them (its yardstick is the static optimum)
+    movers: tuple = ()
 
     def __post_init__(self):
         try:
@@ -94,6 +99,12 @@ class Scene:
             seen.setdefault(obstacle.id, k)
         if not isinstance(self.points, Mapping):
             raise SceneError(f"'points' must map names to [x, y], got {type(self.points).__name__}")
+        if self.movers:
+            from sweeper_env.scene.movers import check_movers
+
+            object.__setattr__(self, "movers", check_movers(self.movers, bounds))
+        else:
+            object.__setattr__(self, "movers", ())
         object.__setattr__(self, "points", {str(key): tuple(self.check_point(value, what=f"point {key}").tolist())
                                             for key, value in self.points.items()})
 
@@ -133,7 +144,8 @@ class Scene:
         return key
 
     def _content(self) -> tuple:
-        return self.cache_key(), tuple(sorted(self.points.items())), self.name
+        return (self.cache_key(), tuple(sorted(self.points.items())), self.name,
+                tuple(m.cache_key() for m in self.movers))
 
     # Scenes are values: two built alike (a file loaded twice, a scene with a margin added twice) are equal and
     # hash alike, so every cache keyed by a scene (planners, optima, potentials) finds the other's answers.
@@ -243,6 +255,11 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
     if not isinstance(robot, Mapping):
         raise SceneError(f"'robot' must be an object with {list(ROBOT_KEYS)}, got {robot!r}")
     _refuse_unknown(robot, ROBOT_KEYS, "robot")
+    movers = data.get("movers", [])
+    if "movers" in data and version < MOVERS_VERSION:
+        raise SceneError(f"'movers' needs scene version {MOVERS_VERSION} or later (this file says version {version})")
+    if not isinstance(movers, list):
+        raise SceneError("'movers' must be a list of mover specs")
     raw_obstacles = data.get("obstacles", [])
     if not isinstance(raw_obstacles, list):
         raise SceneError("'obstacles' must be a list")
@@ -254,6 +271,7 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
         min_turn_radius=robot.get("min_turn_radius", DEFAULT_MIN_TURN_RADIUS),
         points=data.get("points", {}),
         name=data.get("name", "scene"),
+        movers=tuple(movers),
     )
 
 
@@ -296,10 +314,13 @@ def scene_to_dict(scene: Scene) -> dict:
         if entry.get("id") is None:
             entry["id"] = k + 1  # what a file without ids gives the obstacle on reading
         obstacles.append(entry)
-    return {"version": SUPPORTED_VERSIONS[-1], "name": scene.name, "bounds": list(scene.bounds),
-            "clearance": scene.clearance,
-            "robot": {"max_speed": scene.max_speed, "min_turn_radius": scene.min_turn_radius},
-            "points": {name: list(p) for name, p in scene.points.items()}, "obstacles": obstacles}
+    out = {"version": MOVERS_VERSION if scene.movers else 1, "name": scene.name, "bounds": list(scene.bounds),
+           "clearance": scene.clearance,
+           "robot": {"max_speed": scene.max_speed, "min_turn_radius": scene.min_turn_radius},
+           "points": {name: list(p) for name, p in scene.points.items()}, "obstacles": obstacles}
+    if scene.movers:
+        out["movers"] = [m.to_dict() for m in scene.movers]
+    return out
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
