@@ -193,7 +193,26 @@ def summarize(infos: list[dict], task: str, agent: str) -> dict:
     summary["per_episode"] = [{"cause": str(Cause.of(i["cause"])), "time_ratio": _known(i["time_ratio"]),
                                "length_ratio": _known(i["length_ratio"]), "path_time": i["path_time"],
                                "optimal_time": _known(i["optimal_time"])} for i in infos]
+    if "baseline_time" in infos[0]:
+        summary.update(mover_figures(infos))
+        for row, i in zip(summary["per_episode"], infos):
+            row["baseline_time"] = _known(i["baseline_time"])
+            row["time_ratio_baseline"] = _known(i["time_ratio_baseline"])
     return summary
+
+
+def mover_figures(infos: list[dict]) -> dict:
+    """Among movers: how many episodes have a baseline, the success rate on those, the time against the
+    baseline and against the static optimum (the lower bound), and how often a success beat the baseline."""
+    with_base = [i for i in infos if _known(i["baseline_time"]) is not None]
+    ok = [i for i in with_base if i["is_success"]]
+    ratio = mean_ci([i["time_ratio_baseline"] for i in ok])
+    static = [i["time_ratio_static"] for i in infos if i["is_success"] and _known(i["time_ratio_static"]) is not None]
+    return {"baseline_episodes": len(with_base), "no_baseline": len(infos) - len(with_base),
+            "success_rate_with_baseline": len(ok) / len(with_base) if with_base else math.nan,
+            "time_ratio_baseline_mean": ratio[0], "time_ratio_baseline_ci95": list(ratio[1:]),
+            "time_ratio_static_mean": mean_ci(static)[0],
+            "beats_baseline": sum(i["path_time"] < i["baseline_time"] - 1e-9 for i in ok)}
 
 
 def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,
@@ -224,6 +243,12 @@ def format_rows(rows: list[dict]) -> str:
             f"{r['time_ratio_mean']:>7.4f} {r['length_mean']:>8.2f} {r['length_ratio_mean']:>7.4f} "
             f"{r['min_clearance']:>7.3f} {r['collisions']:>5} {r['rollovers']:>5} {r['timeouts']:>5}"
         )
+    movers = [r for r in rows if "baseline_episodes" in r]
+    if movers:  # among movers: against the baseline planner (and the static optimum, the lower bound)
+        out.append(f"{'agent':<8} {'task':<10} {'w/base':>6} {'success':>8} {'t/base':>7} {'t/static':>8} {'beats':>5}")
+        for r in movers:
+            out.append(f"{r['agent']:<8} {r['task']:<10} {r['baseline_episodes']:>6} {r['success_rate_with_baseline']:>8.1%} "
+                       f"{r['time_ratio_baseline_mean']:>7.4f} {r['time_ratio_static_mean']:>8.4f} {r['beats_baseline']:>5}")
     return "\n".join(out)
 
 

@@ -28,6 +28,10 @@ from sweeper_env.robot import speed_limit
 REPLAN_HEADING = 0.35
 #: Steps to wait before trying again where no path leaves the robot's pose.
 REPLAN_RETRY_STEPS = 5
+#: Among movers: the extra distance the tracker's plans keep from them (units), and how far (arc length)
+#: the robot may fall off its speed profile before it plans again.
+MOVER_MARGIN = 2.0
+PROFILE_SLACK = 3.0
 
 
 class Tracker(Agent):
@@ -42,8 +46,13 @@ class Tracker(Agent):
         self.path: Path | None = None
 
     def reset(self, env) -> Path | None:
-        """Plan the episode; None (and the robot stands still) where no legal path leaves its start pose."""
+        """Plan the episode; None (and the robot stands still) where no legal path leaves its start pose.
+        Among movers (``base.config.has_movers``) the plan is the baseline's: a route and a speed profile
+        (:mod:`sweeper_env.planner.moving`), followed in time and planned again where it must be."""
         base = env.unwrapped
+        self.timed = None
+        if base.config.has_movers:
+            return self._reset_moving(base)
         try:
             self.path = self.plan(base.scene, list(base.episode.points), base.episode.heading)
         except PlanningError:
@@ -110,10 +119,95 @@ class Tracker(Agent):
                     raise
                 margin = margin / 2 if margin > 0.01 else 0.0
 
+    # -- among movers: the baseline's route and speed profile, followed in time ------------------------
+
+    def _plan_moving(self, base, start, heading: float, t0: float):
+        """The baseline plan from (start, heading) at time ``t0`` through the targets still ahead, with the
+        static ``margin`` (or as much of it as the points leave room for, as :meth:`plan`) and
+        :data:`MOVER_MARGIN` from the movers; None where there is none."""
+        from sweeper_env.planner.moving import baseline
+
+        st = base.state
+        points = [np.asarray(start, float), *base.episode.targets[st.stage:]]
+        margin = self.margin
+        while True:
+            try:
+                return baseline(optimum.widened(base.scene, margin), points, heading, base.episode.movers, base.dt,
+                                t0=t0, mover_margin=MOVER_MARGIN + self.margin - margin, deadline=base.episode.time_limit)
+            except (PlanningError, ValueError):
+                if margin <= 0:
+                    return None
+                margin = margin / 2 if margin > 0.01 else 0.0
+
+    def _reset_moving(self, base) -> Path | None:
+        plan = self._plan_moving(base, base.episode.start, base.episode.heading, 0.0)
+        self._retry_at = 0
+        if plan is None:
+            self.path = None
+            return None
+        self._take(plan, base.v0)
+        return self.path
+
+    def _take(self, plan, v0: float) -> None:
+        self.timed = plan
+        self._follow(plan.path, v0)
+
+    def _act_moving(self, base) -> np.ndarray:
+        """Pure pursuit of the plan's path at the speed that keeps to its profile; planned again (from the pose
+        and time now) when the robot is off the profile by more than :data:`PROFILE_SLACK` or the coming
+        period would come closer than the clearance plus half the mover margin to a mover."""
+        from sweeper_env.env.moving import MoverState
+
+        x, y, h = base.pose
+        st = base.state
+        t = st.time
+        window = slice(self._index, min(self._index + 400, len(self._samples)))
+        d = np.hypot(self._samples[window, 0] - x, self._samples[window, 1] - y)
+        self._index += int(np.argmin(d))
+        s_here = self._s[self._index]
+        plan = self.timed
+        v, kappa = self._command(base, plan, s_here, t, x, y, h)
+        states = getattr(self, "_mover_state", None)
+        if states is None or states[0] is not base.episode:
+            self._mover_state = states = (base.episode, MoverState(base.episode.movers))
+        limit = base.scene.clearance + base.safety_margin + MOVER_MARGIN / 2
+        off = abs(float(plan.s_at(t)[0]) - s_here) > PROFILE_SLACK
+        unsafe = states[1].period_clearance(x, y, h, v, kappa, t, base.dt, limit) < limit
+        if (off or unsafe) and st.steps >= self._retry_at:
+            new = self._plan_moving(base, (x, y), h, t)
+            if new is not None:
+                self._take(new, base.v0)
+                v, kappa = self._command(base, new, 0.0, t, x, y, h)
+            else:
+                self._retry_at = st.steps + REPLAN_RETRY_STEPS
+        if unsafe and states[1].period_clearance(x, y, h, 0.0, 0.0, t, base.dt, limit) >= limit:
+            if states[1].period_clearance(x, y, h, v, kappa, t, base.dt, limit) < limit:
+                v = 0.0  # nothing better: wait where waiting is safe
+        return np.array([2.0 * v / base.v0 - 1.0, kappa / base.k_max], dtype=np.float64)
+
+    def _command(self, base, plan, s_here: float, t: float, x: float, y: float, h: float) -> tuple[float, float]:
+        """(speed, curvature) for the coming period: the speed that reaches the profile's arc length at its end
+        (at most the path's limit there), steering by pure pursuit."""
+        want = float(plan.s_at(t + base.dt)[0])
+        ahead = (self._s >= s_here) & (self._s <= s_here + base.v0 * base.dt + 1e-9)
+        vmax = float(self._vmax[ahead].min()) if ahead.any() else base.v0
+        v = float(np.clip((want - s_here) / base.dt, 0.0, vmax))
+        look = s_here + max(v, 0.5) * base.dt * self.lookahead
+        j = min(int(np.searchsorted(self._s, look)), len(self._samples) - 1)
+        tx, ty = self.path.end if j >= len(self._samples) - 1 else self._samples[j]
+        dist = math.hypot(tx - x, ty - y)
+        alpha = (math.atan2(ty - y, tx - x) - h + math.pi) % (2 * math.pi) - math.pi
+        kappa = float(np.clip(2.0 * math.sin(alpha) / max(dist, 1e-9), -base.k_max, base.k_max))
+        if kappa != 0.0:
+            v = min(v, speed_limit(1.0 / abs(kappa), base.v0) * (1 - 1e-9))
+        return v, kappa
+
     def act(self, obs, env) -> np.ndarray:
         base = env.unwrapped
         if self.path is None:
             return np.array([-1.0, 0.0])
+        if self.timed is not None:
+            return self._act_moving(base)
         x, y, h = base.pose
         # progress: nearest sample ahead of the last one (the path never doubles back within a window)
         window = slice(self._index, min(self._index + 400, len(self._samples)))

@@ -350,16 +350,16 @@ class SweeperCore:
 
 
 def mover_summary(summary: dict, episode: Episode, config: EnvConfig) -> dict:
-    """The mover keys of an episode's end: against the static optimum, and the baseline's (computed at a
-    success, unless ``mover_baseline`` is off)."""
+    """The mover keys of an episode's end: against the static optimum (at a success), and the baseline's time
+    (at every end, so that "success where a baseline exists" can be counted; unless ``mover_baseline`` is off)
+    with the episode's time against it (at a success)."""
     out = dict.fromkeys(MOVER_INFO_KEYS, NO_VALUE)
-    if not summary["is_success"] or summary["optimal_time"] == NO_VALUE:
-        return out
-    out["static_optimal_time"], out["time_ratio_static"] = summary["optimal_time"], summary["time_ratio"]
     if config.mover_baseline:
-        base = episode.baseline(config)
-        out["baseline_time"] = base
-        out["time_ratio_baseline"] = summary["path_time"] / base if np.isfinite(base) else float("nan")
+        out["baseline_time"] = base = episode.baseline(config)
+        if summary["is_success"]:
+            out["time_ratio_baseline"] = summary["path_time"] / base if np.isfinite(base) else float("nan")
+    if summary["is_success"] and summary["optimal_time"] != NO_VALUE:
+        out["static_optimal_time"], out["time_ratio_static"] = summary["optimal_time"], summary["time_ratio"]
     return out
 
 

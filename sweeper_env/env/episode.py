@@ -83,6 +83,24 @@ class Episode:
         if prefetch is not None:
             prefetch.withdraw()
 
+    def baseline_plan(self, dt: float):
+        """The baseline planner's plan among this episode's movers (:mod:`sweeper_env.planner.moving`), from the
+        start pose, arriving by the time limit; None where no route admits a speed profile. Computed once."""
+        if "baseline" not in self._lazy:
+            from sweeper_env.planner.moving import baseline
+
+            try:
+                plan = baseline(self.scene, list(self.points), self.heading, self.movers, dt, deadline=self.time_limit)
+            except PlanningError:
+                plan = None
+            self._lazy["baseline"] = plan
+        return self._lazy["baseline"]
+
+    def baseline(self, config) -> float:
+        """The baseline plan's time (NaN where there is none)."""
+        plan = self.baseline_plan(config.dt)
+        return plan.time if plan is not None else math.nan
+
     @property
     def shortest(self) -> Path:
         """The shortest path (or smooth tour) from the start pose, computed on first use."""

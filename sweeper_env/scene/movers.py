@@ -96,7 +96,8 @@ class Mover:
             verts = np.zeros((0, 2))
         else:
             verts = _points(self.vertices, f"{what}: 'vertices'", at_least=3)
-            cross = np.cross(np.roll(verts, -1, axis=0) - verts, np.roll(verts, -2, axis=0) - np.roll(verts, -1, axis=0))
+            e1, e2 = np.roll(verts, -1, axis=0) - verts, np.roll(verts, -2, axis=0) - np.roll(verts, -1, axis=0)
+            cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
             if cross.min() <= 0:
                 if cross.max() < 0:
                     verts = verts[::-1]
@@ -363,12 +364,14 @@ def check_movers(movers: Sequence, bounds: Sequence[float]) -> tuple[Mover, ...]
 
 
 def min_distance(mover: Mover, point_at: Callable[[np.ndarray], np.ndarray], t0: float, t1: float, speed: float,
-                 acceleration: float = 0.0, tol: float = 1e-6, cutoff: float = math.inf) -> tuple[float, float]:
+                 acceleration: float = 0.0, tol: float = 1e-6, cutoff: float = math.inf,
+                 stop_below: float = -math.inf) -> tuple[float, float]:
     """(distance, lower bound): the smallest distance over [t0, t1] between the point ``point_at(t)`` (T,) ->
     (T, 2), moving no faster than ``speed`` with an acceleration of at most ``acceleration``, and the shape of
     ``mover``. The distance is one actually attained (an upper bound on the minimum) and the lower bound is
     certified; they differ by at most ``tol`` unless the minimum is at least ``cutoff``, where the search
-    stops early (the pair is then (inf, lower bound >= cutoff)).
+    stops early (the pair is then (inf, lower bound >= cutoff)). With ``stop_below``, it also stops as soon as a
+    distance below it is found (a yes-or-no question: "does it come closer than that?").
     """
     cuts = [t0, *mover.corner_times(t0, t1), t1]
     lip = speed + mover.speed
@@ -387,6 +390,8 @@ def min_distance(mover: Mover, point_at: Callable[[np.ndarray], np.ndarray], t0:
     best = float(min(fa.min(), fb.min()))
     lower = best
     for _ in range(MAX_ROUNDS):
+        if best < stop_below:
+            return best, -math.inf
         w = b - a
         lb = np.minimum(fa, fb) - np.maximum(0.0, lip * w / 2 - np.abs(fa - fb) / 2)  # Lipschitz (exact form)
         positive = lb > 0
