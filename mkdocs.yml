@@ -36,10 +36,12 @@ nav:
       - sweeper_env/SweeperRandom-v0: envs/SweeperRandom-v0.md
       - sweeper_env/SweeperScenes-v0: envs/SweeperScenes-v0.md
       - sweeper_env/SweeperScenesDense-v0: envs/SweeperScenesDense-v0.md
+      - sweeper_env/SweeperMoving-v0: envs/SweeperMoving-v0.md
       - The environment in depth: environment.md
       - The vector env: vector.md
   - The planner: planner.md
   - Scene files: scenes.md
+  - Moving obstacles: moving.md
   - Agents, training and evaluation: agents.md
   - Other trainers: trainers.md
   - Sweeps: sweeps.md
@@ -47,6 +49,7 @@ nav:
       - results/index.md
       - The generalist: results/generalist.md
       - The scene generalist: results/scenes.md
+      - Among moving obstacles: results/moving.md
       - The generalist's first recipe: results/generalist-2026-11.md
       - The tour: results/tour.md
   - Benchmarks: benchmarks.md

@@ -26,6 +26,9 @@ ABOUT = {
     "scenes": "A new seeded scene at every reset (10-14 obstacles at the CUMCM scene's density, passages at least 10 "
               "wide), with a random legal start, heading and goal on it, and the route hint: the scene generalist's task.",
     "scenes-dense": "As SweeperScenes-v0 on denser scenes: 20-26 smaller obstacles, passages down to 2 units wide.",
+    "moving": "The CUMCM scene with three moving obstacles drawn at every reset (discs and convex polygons on segments, "
+              "circles and closed polylines), a random legal start, heading and goal, and the route hint; the info "
+              "gives the static optimum (a lower bound) and the baseline planner's time.",
 }
 
 

@@ -3,7 +3,8 @@
 Importing the package registers ``sweeper_env/Sweeper-v0`` (every option free, the strict rules by default)
 and one id per task with the configuration the shipped agents were trained with (the speed limiter on):
 ``sweeper_env/SweeperOA-v0``, ``SweeperOB-v0``, ``SweeperOC-v0``, ``SweeperTour-v0``, ``SweeperRandom-v0``, and
-``SweeperScenes-v0`` and ``SweeperScenesDense-v0`` (a new seeded scene at every reset);
+``SweeperScenes-v0`` and ``SweeperScenesDense-v0`` (a new seeded scene at every reset), ``SweeperMoving-v0``
+(moving obstacles drawn at every reset);
 each also makes a native vector env (``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 """
 
@@ -11,7 +12,7 @@ from gymnasium.envs.registration import register
 
 from sweeper_env.tasks import TASKS, Task
 
-__version__ = "0.3.0"
+__version__ = "0.4.0"
 
 ENTRY_POINT = "sweeper_env.env.sweeper:SweeperEnv"
 #: ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``: N robots in one numpy pass (one

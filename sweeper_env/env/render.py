@@ -1,4 +1,4 @@
-"""Pygame drawing of an episode: scene, margins, robot and trail, lidar rays and the planner's path."""
+"""Pygame drawing of an episode: scene, margins, movers, robot and trail, lidar rays and the planner's path."""
 
 from __future__ import annotations
 
@@ -66,6 +66,14 @@ class Renderer:
             pg.draw.lines(c, (80, 140, 230), False, pts, 1)
         for t in episode.targets:
             pg.draw.circle(c, (40, 160, 60), self._xy(t), 4)
+        now = env.state.time
+        for m in episode.movers:  # each mover's trajectory, faint, and its shape now with its 10-unit margin
+            track = [self._xy(p) for p in m.trajectory_points(6.0)]
+            if len(track) > 2:
+                pg.draw.lines(c, (190, 200, 235), True, track, 1)
+            centre = m.position(now)
+            pg.draw.circle(c, (215, 222, 250), self._xy(centre), max(1, int(round((m.radius + self.scene.clearance) * self.scale))))
+            pg.draw.polygon(c, (60, 80, 190), [self._xy(p) for p in m.outline(now)])
         trail = env.trail
         if len(trail) > 1:
             pg.draw.lines(c, (230, 120, 30), False, [self._xy(p) for p in trail], 2)

@@ -91,6 +91,10 @@ class SweeperEnv(gym.Env):
     | 7-11 | goal | next target in the robot frame (forward, left) / diagonal, its distance / diagonal, and the cos, sin of its bearing |
     | 12- | lidar | ranges / ``lidar_range`` over ``lidar_fov_deg`` (0 = touching, 1 = nothing in range) |
     | last 3 | route | with ``route_hint``: the shortest route's next corner, as the goal's 3 last entries |
+    | then 6 K | movers | with ``observe_movers=K``: the K nearest movers, nearest first, each presence, offset (forward, left) / ``lidar_range``, velocity (forward, left) / 5, size / ``lidar_range`` (zeros pad) |
+    | then n_rays | lidar_rate | with ``lidar_rate``: each ray's range change over the last step / ``lidar_range`` |
+
+    Among movers the lidar sees them too, where they are at the step's end.
 
     ## Rewards
 
@@ -115,7 +119,8 @@ class SweeperEnv(gym.Env):
     ## Episode End
 
     Terminated on reaching the goal (the last waypoint, in order, for the tour), on a collision (the swept
-    motion comes closer than 10, plus ``safety_margin``, to an obstacle), a rollover or leaving the square; with
+    motion comes closer than 10, plus ``safety_margin``, to an obstacle, or at any instant of the period to a
+    mover, standing still included, certified to 1e-6), a rollover or leaving the square; with
     ``terminate_on_violation=False`` violations only add to ``info["cost"]`` (as in Safety-Gymnasium).
     Truncated after ``time_limit_factor * d0 / 5`` plus a U-turn's time, d0 being the shortest heading-free
     distance from the start. Stepping an ended episode raises ``RuntimeError``: call ``reset()``.
@@ -137,14 +142,17 @@ class SweeperEnv(gym.Env):
     | `path_length`, `path_time`, `min_clearance`, `total_cost` | the episode's figures so far (its summary at the end) |
     | `optimal_length`, `optimal_time`, `length_ratio`, `time_ratio` | against the exact optimum for the episode's start, heading and goal: at a success; `-1.0` before and for a failure |
 
-    The goal layout adds `penalty`. Nothing is NaN.
+    The goal layout adds `penalty`. Nothing is NaN, but for one key among movers: an env with movers adds
+    `static_optimal_time` and `time_ratio_static` (the exact fastest time ignoring the movers, a lower bound, at
+    a success), `baseline_time` (the baseline planner's time at every episode end, NaN where no route admits a
+    speed profile; `sweeper_env.planner.moving`) and `time_ratio_baseline` (at a success).
 
     ## Version History
 
     * v0: initial release. Since sweeper-env 0.2: every info key at every step (`-1.0` where a figure does not
       exist yet, where it was NaN or absent), and the registered ids set no step cap (every episode ends at
       its own time limit, whatever the control period). Since 0.3: scene distributions (`scene="random"`), and the
-      `scene_seed` info key.
+      `scene_seed` info key. Since 0.4: moving obstacles (`movers`, task `moving`), their info keys and parts.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

@@ -226,16 +226,18 @@ def static_routes(scene, points, heading: float | None, k: int = 3) -> list[Path
     """The fastest static paths of up to ``k`` routes from ``points[0]`` (with ``heading``) to ``points[-1]``,
     fastest first: the exact fastest path, then the other shortest routes of the tangent graph, each optimised
     with single arcs (a tour has its one fastest tour)."""
-    from sweeper_env.env import optimum
     from sweeper_env.planner import planner_for
     from sweeper_env.planner.fastest import RouteOptimiser, is_legal, turns_from_path
     from sweeper_env.planner.graph import GraphQuery, point_terminal, pose_terminal
 
-    best = Path.from_dicts(optimum.fastest(scene, list(points), heading)["pieces"])
-    if len(points) > 2 or k <= 1:
+    planner = planner_for(scene)
+    if len(points) > 2:
+        return [planner.fastest_tour(points, heading)]
+    best = planner.fastest(points[0], points[-1], heading)
+    if k <= 1:
         return [best]
     start, goal = np.asarray(points[0], float), np.asarray(points[-1], float)
-    graph = planner_for(scene).graph
+    graph = planner.graph
     v0 = scene.max_speed
     first = point_terminal(start) if heading is None else pose_terminal(start, heading, scene.min_turn_radius)
     q = GraphQuery(graph, [first], [point_terminal(goal)])
