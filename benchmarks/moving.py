@@ -76,7 +76,7 @@ def vector_steps(task: str, n_envs: int, n: int, **kwargs) -> dict:
 
 def baselines(count: int) -> dict:
     """The baseline planner's time per episode over the first ``count`` entries of moving-200."""
-    from agents.suites import load
+    from sweeper_agents.suites import load
     from sweeper_env.planner.moving import baseline, static_routes
     from sweeper_env.scene import default_scene
     from sweeper_env.scene.movers import check_movers
@@ -119,8 +119,8 @@ print(json.dumps({"steps_per_s": steps / (time.perf_counter() - t), "judged_succ
 def good_policy(n: int) -> dict:
     """The tracker's actions on ``n`` episodes of moving-200, recorded here, replayed in fresh processes with
     and without the baseline at each episode's end."""
-    from agents.registry import make_agent
-    from agents.suites import load
+    from sweeper_agents.registry import make_agent
+    from sweeper_agents.suites import load
 
     env, tracker = gym.make("sweeper_env/SweeperMoving-v0", mover_baseline=False), make_agent("tracker")
     episodes = []

@@ -50,8 +50,8 @@ class MoverState:
             return
         self.time = t
         for m, body in zip(self.movers, self.bodies):
-            body.position = tuple(m.position(t))
-            body.velocity = tuple(m.velocity(t))
+            body.position = m.position_xy(t)
+            body.velocity = m.velocity_xy(t)
             self.space.reindex_shapes_for_body(body)
 
     def centres(self) -> np.ndarray:
@@ -61,16 +61,18 @@ class MoverState:
     def clearance(self, x: float, y: float) -> float:
         """Signed distance from (x, y) to the nearest mover now (inf without movers)."""
         best = math.inf
-        for m, c in zip(self.movers, self.centres()):
-            best = min(best, float(m.distance(np.array([x - c[0], y - c[1]]))))
+        for m, body in zip(self.movers, self.bodies):
+            c = body.position
+            best = min(best, m.distance_xy(x - c[0], y - c[1]))
         return best
 
     def ranges(self, x: float, y: float, dx: np.ndarray, dy: np.ndarray, max_range: float) -> np.ndarray:
         """Distance along each ray (unit directions) from (x, y) to the first mover now, capped at ``max_range``."""
         out = np.full(len(dx), float(max_range))
-        for m in self.movers:
-            if m.reach_distance((x, y)) >= max_range:
-                continue  # its whole trajectory is out of reach
+        for m, body in zip(self.movers, self.bodies):
+            c = body.position
+            if math.hypot(c[0] - x, c[1] - y) - m.radius >= max_range:
+                continue  # out of reach now
             out = np.minimum(out, m.ray_hits(np.array([x, y]), dx, dy, self.time))
         return out
 
@@ -89,19 +91,35 @@ class MoverState:
                          elapsed: float, cutoff: float) -> float:
         """The smallest distance between the robot driving from (x, y, heading) at ``speed`` and ``curvature``
         over [t0, t0 + elapsed] and any mover, certified to 1e-6; inf where it is ``cutoff`` or more."""
-        point_at, accel = robot_motion(x, y, heading, speed, curvature, t0)
         best = math.inf
         t1 = t0 + elapsed
         tm = (t0 + t1) / 2
-        pm = point_at(np.array([tm]))[0]
+        pmx, pmy = robot_point(x, y, heading, speed, curvature, elapsed / 2)
+        point_at = accel = None
         for m in self.movers:
             # cheap first: the distance at mid-period less what the two can close in half a period
-            near = float(m.distance(pm - m.position(tm))) - (speed + m.speed) * elapsed / 2
+            cx, cy = m.position_xy(tm)
+            near = m.distance_xy(pmx - cx, pmy - cy) - (speed + m.speed) * elapsed / 2
             if near >= min(cutoff, best):
                 continue
+            if point_at is None:
+                point_at, accel = robot_motion(x, y, heading, speed, curvature, t0)
             d, _ = min_distance(m, point_at, t0, t1, speed, accel, cutoff=min(cutoff, best))
             best = min(best, d)
         return best if best < cutoff else math.inf
+
+
+def robot_point(x: float, y: float, heading: float, speed: float, curvature: float, tau: float) -> tuple[float, float]:
+    """Where the robot is ``tau`` seconds into a period at constant speed and curvature (the arithmetic of
+    :func:`sweeper_env.scene.movers.robot_motion`, for one time)."""
+    s = speed * tau
+    turn = curvature * s
+    if abs(turn) < 1e-9:
+        c, d = 1.0 - turn * turn / 6.0, turn / 2.0 - turn ** 3 / 24.0
+    else:
+        c, d = math.sin(turn) / turn, (1.0 - math.cos(turn)) / turn
+    cos_h, sin_h = math.cos(heading), math.sin(heading)
+    return x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h)
 
 
 def check_period(core, s, before: tuple[np.ndarray, ...], live: np.ndarray) -> None:

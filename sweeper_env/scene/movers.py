@@ -16,6 +16,7 @@ evaluations). The interval is first cut where the mover turns a corner (its velo
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping, Sequence
@@ -126,11 +127,13 @@ class Mover:
         set_(self, "points", tuple(map(tuple, pts.tolist())))
         a = self._arrays
         a["verts"] = verts
+        a["verts_py"] = [tuple(v) for v in verts.tolist()]  # the scalar look-ups below run in plain Python
         if self.path != "circle":
             closed = np.vstack([pts, pts[:1]])
             lengths = np.hypot(*np.diff(closed, axis=0).T)
             a["closed"], a["cum"] = closed, np.concatenate([[0.0], np.cumsum(lengths)])
             a["dirs"] = np.diff(closed, axis=0) / lengths[:, None]
+            a["closed_py"], a["cum_py"], a["dirs_py"] = closed.tolist(), a["cum"].tolist(), a["dirs"].tolist()
 
     # -- the trajectory -------------------------------------------------------------------------------
 
@@ -175,7 +178,51 @@ class Mover:
             out = self.speed * a["dirs"][k]
         return out.reshape(t.shape + (2,))
 
-    def _angle(self, t: np.ndarray) -> np.ndarray:
+    def position_xy(self, t: float) -> tuple[float, float]:
+        """:meth:`position` at one time, as two floats (the same arithmetic, in plain Python: the env's per-step
+        look-ups are scalars, where numpy's call overhead would dominate)."""
+        if self.path == "circle":
+            a = self._angle(t)
+            c = self.points[0]
+            return c[0] + self.path_radius * math.cos(a), c[1] + self.path_radius * math.sin(a)
+        arr = self._arrays
+        cum = arr["cum_py"]
+        u = (self.phase * cum[-1] + self.speed * t) % cum[-1]
+        k = min(max(bisect.bisect_right(cum, u) - 1, 0), len(cum) - 2)
+        p, d = arr["closed_py"][k], arr["dirs_py"][k]
+        return p[0] + (u - cum[k]) * d[0], p[1] + (u - cum[k]) * d[1]
+
+    def velocity_xy(self, t: float) -> tuple[float, float]:
+        """:meth:`velocity` at one time, as two floats."""
+        if self.path == "circle":
+            a = self._angle(t)
+            sign = -1.0 if self.clockwise else 1.0
+            return -sign * self.speed * math.sin(a), sign * self.speed * math.cos(a)
+        arr = self._arrays
+        cum = arr["cum_py"]
+        u = (self.phase * cum[-1] + self.speed * t) % cum[-1]
+        k = min(max(bisect.bisect_right(cum, u) - 1, 0), len(cum) - 2)
+        d = arr["dirs_py"][k]
+        return self.speed * d[0], self.speed * d[1]
+
+    def distance_xy(self, qx: float, qy: float) -> float:
+        """:meth:`distance` of one offset, as a float."""
+        if self.shape == "disc":
+            return math.hypot(qx, qy) - self.radius
+        verts = self._arrays["verts_py"]
+        best, inside = math.inf, True
+        for j in range(len(verts)):
+            ax, ay = verts[j]
+            bx, by = verts[(j + 1) % len(verts)]
+            ex, ey = bx - ax, by - ay
+            rx, ry = qx - ax, qy - ay
+            s = min(max((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+            best = min(best, math.hypot(rx - s * ex, ry - s * ey))
+            if ex * ry - ey * rx <= 0:
+                inside = False
+        return -best if inside else best
+
+    def _angle(self, t):
         sign = -1.0 if self.clockwise else 1.0
         return 2 * math.pi * self.phase + sign * self.speed * t / self.path_radius
 
@@ -457,13 +504,14 @@ class MoverDistribution:
     polyline_span: float = 160.0
     tries: int = 400
 
-    def draw(self, rng: np.random.Generator, n: int, scene, avoid: Sequence[np.ndarray]) -> tuple[Mover, ...]:
-        out = []
-        for k in range(int(n)):
-            out.append(self._one(rng, k, scene, avoid))
-        return tuple(out)
+    def draw(self, rng: np.random.Generator, n: int, scene, avoid: Sequence[np.ndarray],
+             clearance: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[Mover, ...]:
+        """``n`` movers drawn with ``rng`` for ``scene``, keeping off the points ``avoid``; ``clearance`` (points ->
+        distances to the nearest obstacle, the env's compiled one) stands in for the scene's own."""
+        clearance = clearance or (lambda points: _obstacle_distance(scene, points))
+        return tuple(self._one(rng, k, scene, avoid, clearance) for k in range(int(n)))
 
-    def _one(self, rng, k: int, scene, avoid) -> Mover:
+    def _one(self, rng, k: int, scene, avoid, clearance) -> Mover:
         x0, y0, x1, y1 = scene.bounds
         kinds, kw = zip(*self.kinds)
         shapes, sw = zip(*self.shapes)
@@ -507,7 +555,7 @@ class MoverDistribution:
             if any(mover.reach_distance(p) < scene.clearance for p in avoid):
                 continue
             track = mover.trajectory_points(4.0)
-            if _obstacle_distance(scene, track).min() < mover.radius + 2.0:  # points 4 apart: 2 of slack
+            if len(scene.obstacles) and clearance(track).min() < mover.radius + 2.0:  # points 4 apart: 2 of slack
                 continue
             return mover
         raise SceneError(f"random movers: no trajectory for mover {k} keeps {scene.clearance:g} plus its size from the "
