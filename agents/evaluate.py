@@ -201,9 +201,15 @@ def summarize(infos: list[dict], task: str, agent: str) -> dict:
     return summary
 
 
+#: A success "beats the baseline" when it is faster by more than this (seconds): the 2-unit goal tolerance at
+#: top speed, which any driver gains over a plan that drives to the goal point itself.
+BEAT_MARGIN = 0.4
+
+
 def mover_figures(infos: list[dict]) -> dict:
     """Among movers: how many episodes have a baseline, the success rate on those, the time against the
-    baseline and against the static optimum (the lower bound), and how often a success beat the baseline."""
+    baseline and against the static optimum (the lower bound), and how often a success beat the baseline (by
+    more than :data:`BEAT_MARGIN`)."""
     with_base = [i for i in infos if _known(i["baseline_time"]) is not None]
     ok = [i for i in with_base if i["is_success"]]
     ratio = mean_ci([i["time_ratio_baseline"] for i in ok])
@@ -212,7 +218,7 @@ def mover_figures(infos: list[dict]) -> dict:
             "success_rate_with_baseline": len(ok) / len(with_base) if with_base else math.nan,
             "time_ratio_baseline_mean": ratio[0], "time_ratio_baseline_ci95": list(ratio[1:]),
             "time_ratio_static_mean": mean_ci(static)[0],
-            "beats_baseline": sum(i["path_time"] < i["baseline_time"] - 1e-9 for i in ok)}
+            "beats_baseline": sum(i["path_time"] < i["baseline_time"] - BEAT_MARGIN for i in ok)}
 
 
 def evaluate(agent: str, task: str, episodes: int, model=None, start_heading="default", seed: int = 0,

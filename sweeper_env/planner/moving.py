@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -264,11 +265,33 @@ def _distinct(a: Path, b: Path, gap: float = 2.0) -> bool:
     return bool(d.min(axis=1).max() > gap or d.min(axis=0).max() > gap)
 
 
+#: Baselines this process has computed, by query (an evaluation of several agents on one suite plans each
+#: episode once); the oldest go first beyond :data:`CACHE_SIZE`.
+_CACHE: OrderedDict = OrderedDict()
+CACHE_SIZE = 1024
+
+
 def baseline(scene, points, heading: float | None, movers: tuple[Mover, ...], dt: float, t0: float = 0.0,
              k: int = 3, mover_margin: float = 0.0, deadline: float = math.inf,
              routes: list[Path] | None = None) -> Plan | None:
     """The baseline plan: the earliest arrival over the speed profiles of the ``k`` fastest static routes,
     keeping the scene's clearance plus ``mover_margin`` from the movers; None where no route admits one."""
+    key = None
+    if routes is None:
+        key = (scene, tuple(map(tuple, np.round(np.asarray(points, float), 12))), heading,
+               tuple(m.cache_key() for m in movers), dt, t0, k, mover_margin, deadline)
+        if key in _CACHE:
+            _CACHE.move_to_end(key)
+            return _CACHE[key]
+    plan = _baseline(scene, points, heading, movers, dt, t0, k, mover_margin, deadline, routes)
+    if key is not None:
+        _CACHE[key] = plan
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return plan
+
+
+def _baseline(scene, points, heading, movers, dt, t0, k, mover_margin, deadline, routes) -> Plan | None:
     v0 = scene.max_speed
     routes = routes if routes is not None else static_routes(scene, points, heading, k)
     best: Plan | None = None
