@@ -93,8 +93,9 @@ def zoo_config(args_file: FilePath) -> dict:
             "source": str(args_file)}
 
 
-#: Env options that only make training stricter: an evaluation leaves them out and judges by the task's rule.
-TRAINING_ONLY = ("safety_margin",)
+#: Env options that only make training stricter (``safety_margin``) or cheaper (``mover_baseline=False``): an
+#: evaluation leaves them out and judges by the task's rule, with every yardstick.
+TRAINING_ONLY = ("safety_margin", "mover_baseline")
 
 
 def judged_kwargs(env_kwargs: dict) -> dict:

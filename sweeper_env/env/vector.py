@@ -192,7 +192,7 @@ def make_vector_env(num_envs: int = 1, autoreset_mode: AutoresetMode | str = Aut
 
 
 class _SubEnv:
-    """Sub-env ``i`` through the views the renderer reads of a SweeperEnv (episode, pose, trail, lidar)."""
+    """Sub-env ``i`` through the views the renderer reads of a SweeperEnv (episode, pose, state, trail, lidar)."""
 
     def __init__(self, venv: SweeperVectorEnv, i: int, ranges: np.ndarray):
         self.venv, self.i, self._ranges = venv, i, ranges
@@ -209,6 +209,10 @@ class _SubEnv:
     @property
     def trail(self):
         return self.venv._trails[self.i]
+
+    @property
+    def state(self):
+        return self.venv.core.robot_state(self.i)
 
     @property
     def lidar_geometry(self):
