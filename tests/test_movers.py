@@ -19,11 +19,11 @@ import shapely
 
 import sweeper_env  # noqa: F401  (registers the ids)
 from sweeper_env.env import SweeperEnv
-from sweeper_env.env.moving import MoverState
+from sweeper_env.env.moving import MoverState, robot_motion
 from sweeper_env.env.vector import SweeperVectorEnv
 from sweeper_env.planner.moving import PathTable, baseline, static_routes
 from sweeper_env.scene import SceneError, default_scene, load_scene, save_scene
-from sweeper_env.scene.movers import RANDOM_MOVERS, Mover, check_movers, min_distance, mover_from_dict, robot_motion
+from sweeper_env.scene.movers import RANDOM_MOVERS, Mover, check_movers, min_distance, mover_from_dict
 from sweeper_env.env import optimum
 
 from independent import min_distance as static_distance

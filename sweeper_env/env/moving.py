@@ -16,7 +16,8 @@ import numpy as np
 import pymunk
 
 from sweeper_env.env.rules import TOL
-from sweeper_env.scene.movers import Mover, min_distance, robot_motion
+from sweeper_env.robot import integrate, integrate_batch
+from sweeper_env.scene.movers import Mover, min_distance
 
 #: Values per mover in the observation part ``movers``: presence, offset (2), velocity (2), size.
 MOVER_FEATURES = 6
@@ -94,7 +95,7 @@ class MoverState:
         best = math.inf
         t1 = t0 + elapsed
         tm = (t0 + t1) / 2
-        pmx, pmy = robot_point(x, y, heading, speed, curvature, elapsed / 2)
+        pmx, pmy, _ = integrate(x, y, heading, speed, curvature, elapsed / 2)
         point_at = accel = None
         for m in self.movers:
             # cheap first: the distance at mid-period less what the two can close in half a period
@@ -109,17 +110,14 @@ class MoverState:
         return best if best < cutoff else math.inf
 
 
-def robot_point(x: float, y: float, heading: float, speed: float, curvature: float, tau: float) -> tuple[float, float]:
-    """Where the robot is ``tau`` seconds into a period at constant speed and curvature (the arithmetic of
-    :func:`sweeper_env.scene.movers.robot_motion`, for one time)."""
-    s = speed * tau
-    turn = curvature * s
-    if abs(turn) < 1e-9:
-        c, d = 1.0 - turn * turn / 6.0, turn / 2.0 - turn ** 3 / 24.0
-    else:
-        c, d = math.sin(turn) / turn, (1.0 - math.cos(turn)) / turn
-    cos_h, sin_h = math.cos(heading), math.sin(heading)
-    return x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h)
+def robot_motion(x: float, y: float, heading: float, speed: float, curvature: float, t0: float):
+    """``point_at(t)`` of a robot leaving (x, y, heading) at time ``t0`` at constant speed and curvature (the
+    env's motion over a control period) and its acceleration."""
+    def point_at(t):
+        px, py, _ = integrate_batch(x, y, heading, speed, curvature, np.asarray(t, float) - t0)
+        return np.stack([px, py], axis=-1)
+
+    return point_at, speed * speed * abs(curvature)
 
 
 def check_period(core, s, before: tuple[np.ndarray, ...], live: np.ndarray) -> None:

@@ -110,7 +110,7 @@ class EpisodeSampler:
             return ()
         if cfg.movers != "random":
             return cfg.movers
-        return RANDOM_MOVERS.draw(rng, cfg.n_movers, self.scene, [points[0], *points[1:]], self.world.clearances)
+        return RANDOM_MOVERS.draw(rng, cfg.n_movers, self.scene, list(points), self.world.clearances)
 
     def finish(self, drawn: Drawn, potential: TourPotential | None = None) -> Episode:
         """The Episode of drawn (points, heading, source), with its shaping potential (built here unless

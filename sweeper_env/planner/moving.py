@@ -145,7 +145,7 @@ def _clear(movers, table: PathTable, s: float, v: float, t: float, duration: flo
 
 
 def speed_profile(path: Path, movers, t0: float, dt: float, v0: float, clearance: float,
-                  deadline: float = math.inf, stop_before: float = math.inf) -> Plan | None:
+                  deadline: float = math.inf) -> Plan | None:
     """The earliest-arrival speed profile along ``path`` from time ``t0`` avoiding ``movers`` (see the module
     docstring); None where none arrives by ``deadline`` (or the search gives up)."""
     table = PathTable(path, v0)
@@ -196,7 +196,7 @@ def speed_profile(path: Path, movers, t0: float, dt: float, v0: float, clearance
             ns = s + w * dt
             t_next = t + dt
             estimate = t_next + table.time_to_go(ns)
-            if estimate > deadline or (w == 0 and t_next > stop_before):
+            if estimate > deadline:
                 continue
             heapq.heappush(heap, (estimate, tie, k + 1, ns, me, w, None))
             tie += 1

@@ -466,23 +466,6 @@ def min_distance(mover: Mover, point_at: Callable[[np.ndarray], np.ndarray], t0:
     return best, lower
 
 
-def robot_motion(x: float, y: float, heading: float, speed: float, curvature: float, t0: float):
-    """``point_at(t)`` of a robot leaving (x, y, heading) at time ``t0`` at constant speed and curvature (the
-    env's motion over a control period) and its acceleration."""
-    cos_h, sin_h = math.cos(heading), math.sin(heading)
-
-    def point_at(t):
-        s = speed * (np.asarray(t, float) - t0)
-        turn = curvature * s
-        small = np.abs(turn) < 1e-9
-        safe = np.where(small, 1.0, turn)
-        c = np.where(small, 1.0 - turn * turn / 6.0, np.sin(safe) / safe)
-        d = np.where(small, turn / 2.0 - turn ** 3 / 24.0, (1.0 - np.cos(safe)) / safe)
-        return np.stack([x + s * (c * cos_h - d * sin_h), y + s * (c * sin_h + d * cos_h)], axis=-1)
-
-    return point_at, speed * speed * abs(curvature)
-
-
 # -- random movers ---------------------------------------------------------------------------------------
 
 
