@@ -81,6 +81,58 @@ def run_single(env, n: int, seed: int = 0) -> tuple[float, float]:
     return n / (time.perf_counter() - t), n / max(episodes, 1)
 
 
+def single_stepper(env, seed: int = 0):
+    """A function that steps ``env`` k more uniform random steps (resetting at each episode's end) and returns
+    their steps/s; and a dict counting the steps and episodes so far."""
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    count = {"steps": 0, "episodes": 0}
+
+    def run(k: int) -> float:
+        acts = rng.uniform(-1, 1, (k, 2)).astype(np.float32)
+        t = time.perf_counter()
+        for a in acts:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+                count["episodes"] += 1
+        count["steps"] += k
+        return k / (time.perf_counter() - t)
+
+    return run, count
+
+
+def vector_stepper(venv, warm: int, seed: int = 0):
+    """A function that steps ``venv`` k more batched uniform random steps and returns the sub-env steps/s (after
+    ``warm`` steps to warm up)."""
+    n = venv.num_envs
+    rng = np.random.default_rng(seed)
+    venv.reset(seed=seed)
+    for _ in range(warm):
+        venv.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+
+    def run(k: int) -> float:
+        acts = rng.uniform(-1, 1, (k, n, 2)).astype(np.float32)
+        t = time.perf_counter()
+        for a in acts:
+            venv.step(a)
+        return k * n / (time.perf_counter() - t)
+
+    return run
+
+
+def paired(run, steps: int, rounds: int, bare_steps: int) -> tuple[float, float, float]:
+    """(median steps/s, median bare-loop steps/s, median of their ratios) over ``rounds`` rounds of a bare loop
+    of ``bare_steps`` then ``steps`` of ``run``: each ratio compares two runs a second apart, so a host whose
+    speed changes from one minute to the next (this one's halves and doubles) still gives the multiple."""
+    rates, bares = [], []
+    for _ in range(rounds):
+        bares.append(bare_pymunk(bare_steps))
+        rates.append(run(steps))
+    ratios = [r / b for r, b in zip(rates, bares)]
+    return float(np.median(rates)), float(np.median(bares)), float(np.median(ratios))
+
+
 def run_cartpole(n: int) -> float:
     env = gym.make("CartPole-v1")
     env.reset(seed=0)
@@ -113,21 +165,30 @@ def peak_rss_mb() -> float:
     return math.nan
 
 
-def reset_costs(n: int = 2000) -> tuple[float, float]:
-    """(us per single-env reset, us per sub-env of a batched reset of 1024) on the random task."""
+def reset_costs(n: int = 2000) -> tuple[float, float, float, float]:
+    """(us per single-env reset seeded, and unseeded as a training run's resets are; us per sub-env of a
+    batched reset of 1024, seeded and unseeded) on the random task."""
     env = SweeperEnv(**RANDOM)
     env.reset(seed=0)
     t = time.perf_counter()
     for k in range(n):
         env.reset(seed=k + 1)
     single = (time.perf_counter() - t) / n * 1e6
+    t = time.perf_counter()
+    for _ in range(n):
+        env.reset()
+    unseeded = (time.perf_counter() - t) / n * 1e6
     venv = SweeperVectorEnv(1024, **RANDOM)
     venv.reset(seed=0)
     t = time.perf_counter()
     for k in range(5):
         venv.reset(seed=k + 1)
     batched = (time.perf_counter() - t) / (5 * 1024) * 1e6
-    return single, batched
+    t = time.perf_counter()
+    for _ in range(5):
+        venv.reset()
+    batched_unseeded = (time.perf_counter() - t) / (5 * 1024) * 1e6
+    return single, unseeded, batched, batched_unseeded
 
 
 COLD = """
@@ -201,31 +262,55 @@ import env_speed as b
 from sweeper_env.env import SweeperEnv
 from sweeper_env.env.episode import Cause
 episodes = json.load(open(sys.argv[2]))
-out = {"random": b.run_single(SweeperEnv(**b.RANDOM), int(sys.argv[3]))[0]}
-for kind in ("fastest", "shortest"):
-    env = SweeperEnv(**b.RANDOM, optimal_time=kind)
-    steps, wins = 0, 0
-    t = time.perf_counter()
-    for seed, actions in episodes:
-        env.reset(seed=seed)
-        for a in actions:
-            _, _, term, trunc, info = env.step(a)
-        steps += len(actions)
-        wins += info["cause"] == 1 and info["time_ratio"] > 0  # Cause.GOAL, judged against its optimum
-    out[kind] = steps / (time.perf_counter() - t)
-    assert wins == len(episodes), f"{kind}: {wins} of {len(episodes)} replayed episodes won"
-out["steps"] = steps / len(episodes)
+chunks = int(sys.argv[4])
+envs = {"random": SweeperEnv(**b.RANDOM)}
+envs.update({kind: SweeperEnv(**b.RANDOM, optimal_time=kind) for kind in ("fastest", "shortest")})
+b.run_single(envs["random"], 500)  # warm
+# a training run's yardstick worker is up after its first seconds: start it and let it answer one query (of
+# another episode: the replayed ones' optima are all still to compute)
+from sweeper_env.env import optimum, yardstick
+worker = yardstick.worker()
+if worker is not None:
+    points, heading, _ = envs["fastest"].draw_episode(seed=10 ** 6)
+    ok, _ = worker.take(worker.submit(envs["fastest"].scene, *optimum.rounded(points, heading)), queued=True)
+    assert ok
+spent = dict.fromkeys(("random", "fastest", "shortest"), 0.0)
+steps = dict.fromkeys(spent, 0)
+wins = dict.fromkeys(("fastest", "shortest"), 0)
+# in rounds (random actions, then each optimum on a slice of the episodes), so that a drift of the host's
+# speed during the run weighs on every row alike
+for part in np.array_split(np.arange(len(episodes)), chunks):
+    n = int(sys.argv[3]) // chunks
+    rate, _ = b.run_single(envs["random"], n, seed=len(part))
+    spent["random"] += n / rate
+    steps["random"] += n
+    for kind in ("fastest", "shortest"):
+        env = envs[kind]
+        t = time.perf_counter()
+        for k in part:
+            seed, actions = episodes[k]
+            env.reset(seed=seed)
+            for a in actions:
+                _, _, term, trunc, info = env.step(a)
+            steps[kind] += len(actions)
+            wins[kind] += info["cause"] == 1 and info["time_ratio"] > 0  # Cause.GOAL, judged against its optimum
+        spent[kind] += time.perf_counter() - t
+for kind, won in wins.items():
+    assert won == len(episodes), f"{kind}: {won} of {len(episodes)} replayed episodes won"
+out = {kind: steps[kind] / spent[kind] for kind in spent}
+out["steps"] = steps["fastest"] / len(episodes)
 print(json.dumps(out))
 """
 
 
-def replay_costs(episodes: list, n: int) -> dict:
+def replay_costs(episodes: list, n: int, chunks: int = 4) -> dict:
     """Steps/s of the tracker's recorded wins replayed (optimum: fastest, and shortest) beside random actions,
-    in a fresh process with an empty optimum cache: what a policy that succeeds pays for its yardstick."""
+    in a fresh process with an empty optimum cache: what a policy that succeeds pays for its yardstick. The
+    three are run in ``chunks`` rounds, each on a slice of the episodes."""
     with tempfile.TemporaryDirectory() as cache:
         file = Path(cache) / "episodes.json"
         file.write_text(json.dumps(episodes))
-        run = subprocess.run([sys.executable, "-c", REPLAY, str(Path(__file__).parent), str(file), str(n)],
+        run = subprocess.run([sys.executable, "-c", REPLAY, str(Path(__file__).parent), str(file), str(n), str(chunks)],
                              env={**os.environ, "SWEEPER_ENV_CACHE": str(Path(cache) / "optima")},
                              capture_output=True, text=True, check=True)
     return json.loads(run.stdout)
@@ -263,43 +348,74 @@ def main(argv=None) -> int:
     grid.ensure(np.arange(grid.shape[0] * grid.shape[1]))
     fill = time.perf_counter() - t
 
-    bare = bare_pymunk(int(5000 * scale))
-    rows: list[tuple[str, float, str]] = []
-    rate, length = run_single(SweeperEnv(**RANDOM), n)
-    rows.append(("single env, random task (flat)", rate, f"episodes {length:.0f} steps"))
-    rate_dict, _ = run_single(SweeperEnv(**RANDOM, obs_mode="dict"), n)
-    rows.append(("single env, random task (dict)", rate_dict, ""))
-    fixed, fixed_length = run_single(SweeperEnv(task="O-A", speed_limiter=True), n)
-    rows.append(("single env, O-A (fixed task)", fixed, f"episodes {fixed_length:.0f} steps"))
-    rows.append(("CartPole-v1", run_cartpole(n), "reference"))
+    rounds = 10 if not args.quick else 5
+    bare_steps = int(3000 * scale)
+    bares: list[float] = []
+
+    def beside_bare(measure):
+        """(what ``measure()`` returns, the bare loop's rate around it: the mean of a run just before and one just
+        after)."""
+        before = bare_pymunk(bare_steps)
+        out = measure()
+        after = bare_pymunk(bare_steps)
+        bares.extend([before, after])
+        return out, (before + after) / 2
+
+    rows: list[tuple[str, float, float, str]] = []  # (name, steps/s, multiple of the bare loop, note)
+
+    def single_row(name: str, env, note=lambda count: "") -> float:
+        run, count = single_stepper(env)
+        rate, bare_rate, ratio = paired(run, max(n // rounds, 100), rounds, max(bare_steps // rounds, 50))
+        bares.append(bare_rate)
+        rows.append((name, rate, ratio, note(count)))
+        return rate, ratio, count["steps"] / max(count["episodes"], 1)
+
+    def length(count) -> str:
+        return f"episodes {count['steps'] / max(count['episodes'], 1):.0f} steps"
+
+    rate, single_x, episode_steps = single_row("single env, random task (flat)", SweeperEnv(**RANDOM), length)
+    single_row("single env, random task (dict)", SweeperEnv(**RANDOM, obs_mode="dict"))
+    fixed, fixed_x, _ = single_row("single env, O-A (fixed task)", SweeperEnv(task="O-A", speed_limiter=True), length)
+    cartpole, b = beside_bare(lambda: run_cartpole(n))
+    rows.append(("CartPole-v1", cartpole, cartpole / b, "reference"))
     sync = gym.vector.SyncVectorEnv([lambda: SweeperEnv(**RANDOM)] * 8)
-    rows.append(("SyncVectorEnv x8 of single envs", run_vector(sync, max(int(n / 8), 50)), ""))
-    vector = {}
+    sync_rate, b = beside_bare(lambda: run_vector(sync, max(int(n / 8), 50)))
+    rows.append(("SyncVectorEnv x8 of single envs", sync_rate, sync_rate / b, ""))
+    vector, vector_x = {}, {}
     for size in SIZES:
         venv = gym.make_vec("sweeper_env/SweeperRandom-v0", num_envs=size, vectorization_mode="vector_entry_point")
-        vector[size] = run_vector(venv, max(int(4 * n / size), 30))
+        steps = max(int(4 * n / size), 30)
+        run = vector_stepper(venv, max(steps // 4, 5))
+        vector[size], bare_rate, vector_x[size] = paired(run, max(steps // rounds, 3), rounds,
+                                                         max(bare_steps // rounds, 50))
+        bares.append(bare_rate)
         venv.close()
-        rows.append((f"native vector env, N = {size}", vector[size], ""))
+        rows.append((f"native vector env, N = {size}", vector[size], vector_x[size], ""))
+    bare = float(np.median(bares))
     peak = vector_memory_mb(1024, max(int(4 * n / 1024), 30))
-    replay = replay_costs(record_tracker(int(80 * scale) or 8), n)
+    replay = replay_costs(record_tracker(int(80 * scale) or 8), n, chunks=4 if args.quick else 10)
 
     print(f"workload: random task, speed_limiter=True, uniform random actions; numba kernels: "
           f"{'on' if kernels.AVAILABLE else 'off'}")
-    print(f"{'':34} {'steps/s':>10} {'us/step':>9} {'x bare':>7}")
-    print(f"{'bare Pymunk loop (32 rays)':34} {bare:10.0f} {1e6 / bare:9.1f} {1.0:7.2f}")
-    for name, r, note in rows:
-        print(f"{name:34} {r:10.0f} {1e6 / r:9.1f} {r / bare:7.2f}  {note}")
+    print(f"{'':34} {'steps/s':>10} {'us/step':>9} {'x bare':>7}  (each row: the median of {rounds} rounds, each "
+          f"round a bare loop then the row; x bare is the median of the rounds' ratios)")
+    print(f"{'bare Pymunk loop (32 rays), median':34} {bare:10.0f} {1e6 / bare:9.1f} {1.0:7.2f}  "
+          f"medians of the rows' bare loops: {min(bares):.0f}-{max(bares):.0f} steps/s")
+    for name, r, x, note in rows:
+        print(f"{name:34} {r:10.0f} {1e6 / r:9.1f} {x:7.2f}  {note}")
     print(f"{'tracker wins replayed, fastest optimum':34} {replay['fastest']:10.0f} {1e6 / replay['fastest']:9.1f} "
           f"{replay['fastest'] / bare:7.2f}  {replay['fastest'] / replay['random']:.2f}x random actions there "
           f"(episodes {replay['steps']:.0f} steps)")
     print(f"{'tracker wins replayed, shortest':34} {replay['shortest']:10.0f} {1e6 / replay['shortest']:9.1f} "
           f"{replay['shortest'] / bare:7.2f}  {replay['shortest'] / replay['random']:.2f}x random actions there")
-    print(f"native vector env N = 1 / single env: {vector[1] / rate:.2f}x")
-    print(f"random-task step / fixed-task step: {fixed / rate:.2f}x the time")
+    print(f"native vector env N = 1 / single env: {vector_x[1] / single_x:.2f}x (their multiples of the bare loop)")
+    print(f"random-task step / fixed-task step: {fixed_x / single_x:.2f}x the time")
     print(f"peak memory of a process stepping N = 1024: {peak:.0f} MB")
-    single_reset, batched_reset = reset_costs()
-    print(f"reset, random task: single env {single_reset:.0f} us; per sub-env of a batched reset of 1024: "
-          f"{batched_reset:.0f} us")
+    (single_reset, unseeded_reset, batched_reset, batched_unseeded), bare_reset = beside_bare(reset_costs)
+    print(f"reset, random task: single env {single_reset:.0f} us ({unseeded_reset:.0f} unseeded); per sub-env of a "
+          f"batched reset of 1024: {batched_reset:.0f} us ({batched_unseeded:.0f} unseeded); the bare loop ran "
+          f"{bare_reset:.0f} steps/s beside them, so a single reset costs {single_reset * bare_reset / 1e6:.1f} bare "
+          f"steps and a batched one {batched_reset * bare_reset / 1e6:.1f}")
     print(f"departures grid fill (once per scene and process, before timing): {fill:.1f} s")
     colds = {task.env_id: cold_start(task.env_id) for task in TASKS.values()}
     print("cold start, gym.make + first reset, empty optimum cache: "
@@ -312,9 +428,11 @@ def main(argv=None) -> int:
           f"(1024 at once); numpy {numpy['lidar_1']:.1f}, {numpy['lidar_1024']:.2f}")
     print(f"native vector env N = 256 with numpy kernels: {numpy['vector_256']:.0f} steps/s "
           f"({numpy['vector_256'] / bare:.2f}x bare) against {vector[256]:.0f} with numba")
-    figures = {"bare": bare, "rows": {name: r for name, r, _ in rows}, "vector": vector, "peak_mb": peak, "replay": replay,
-               "reset_us": single_reset, "batched_reset_us": batched_reset, "cold_s": colds, "lidar": lidar,
-               "numpy": numpy, "episode_steps": length, "fill_s": fill}
+    figures = {"bare": bare, "bare_runs": bares, "rows": {name: r for name, r, _, _ in rows},
+               "x_bare": {name: x for name, _, x, _ in rows}, "vector": vector, "peak_mb": peak, "replay": replay,
+               "reset_us": single_reset, "reset_unseeded_us": unseeded_reset, "batched_reset_us": batched_reset,
+               "batched_reset_unseeded_us": batched_unseeded, "bare_beside_resets": bare_reset, "cold_s": colds, "lidar": lidar,
+               "numpy": numpy, "episode_steps": episode_steps, "fill_s": fill}
     if args.json:
         args.json.write_text(json.dumps(figures, indent=1))
     if args.plot:

@@ -205,7 +205,7 @@ def point_clearances(scene, points: np.ndarray) -> np.ndarray:
     if not scene.obstacles:
         return np.full(len(points), np.inf)
     if kernels.AVAILABLE:
-        k = _kernel_arrays(scene)
+        k = kernel_arrays(scene)
         out = np.empty(len(points))
         kernels.signed_clearance(points[:, 0].copy(), points[:, 1].copy(), k[6], k[7], k[8], k[9], k[4], k[5],
                                  k[12], k[13], k[14], np.inf, out)
@@ -377,7 +377,7 @@ def _segment_pair_distance(a, b, c, e):
     return np.sqrt(d2)
 
 
-def _kernel_arrays(scene):
+def kernel_arrays(scene):
     """The scene's arrays in the compiled kernels' layout (cached on the scene, like _scene_arrays)."""
     cache = scene.__dict__.get("_kernel_arrays")
     if cache is None:
@@ -398,7 +398,7 @@ def min_clearance_segments(scene, a, b, cutoff):
     if not len(a) or not scene.obstacles:
         return out
     if kernels.AVAILABLE:
-        kernels.clearance(0, np.hstack([a, b]), float(cutoff), *_kernel_arrays(scene), out)
+        kernels.clearance(0, np.hstack([a, b]), float(cutoff), *kernel_arrays(scene), out)
         return out
     _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, np.minimum(a, b), np.maximum(a, b), cutoff)
@@ -454,7 +454,7 @@ def min_clearance_arcs(scene, center, radius, start, sweep_signed, cutoff):
         return out
     if kernels.AVAILABLE:
         q = np.column_stack([center, radius, start, sweep_signed])
-        kernels.clearance(1, q, float(cutoff), *_kernel_arrays(scene), out)
+        kernels.clearance(1, q, float(cutoff), *kernel_arrays(scene), out)
         return out
     _, _, starts, ends, _, centers, radii, _, _ = _scene_arrays(scene)
     i, e, j, k = _broadphase(scene, center - radius[:, None], center + radius[:, None], cutoff)

@@ -22,7 +22,7 @@ LAYERS = {
     "tasks": {"scene"},
     "pieces": {"geometry"},
     "robot": {"scene", "pieces"},
-    "planner": {"spatial", "geometry", "scene", "tasks", "pieces", "robot", "files"},
+    "planner": {"spatial", "kernels", "geometry", "scene", "tasks", "pieces", "robot", "files"},
     "world": {"spatial", "kernels", "geometry", "scene", "pieces", "robot"},
     "env": {"spatial", "kernels", "geometry", "scene", "tasks", "pieces", "robot", "planner", "world", "files"},
     "package": {"tasks"},

@@ -76,3 +76,76 @@ def test_random_task_episode_starts_from_its_potential():
         assert ep.start_distance == pytest.approx(ep.distance_to_go.at(*ep.start, 0))
         assert ep.time_limit >= env.time_limit_factor * ep.start_distance / env.v0
         assert ep.penalty == pytest.approx(ep.time_limit + 1.0)
+
+
+def _departures_of(dense: bool, scene):
+    from sweeper_env.planner import planner_for
+    from sweeper_env.scene import scene_distribution
+
+    drawn = scene_distribution("random-dense").draw(1000003) if dense else scene
+    return Departures(planner_for(drawn).graph, 8.0, all_pairs=not dense)
+
+
+@pytest.mark.parametrize("dense", [False, True], ids=["cumcm", "dense-scene"])
+def test_compiled_grid_values_and_last_legs_equal_the_numpy_passes(scene, dense):
+    """The compiled loops of a potential (the last legs onto each goal, and the grid values) give the numpy
+    reference's numbers bit for bit, on the CUMCM scene (all-pairs node table) and on a drawn dense scene
+    (a Dijkstra per goal), for legal goals, goals inside margins and at the walls."""
+    from sweeper_env import kernels
+    from sweeper_env.planner.potential import _last_legs, grid_values
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba is off: there is one implementation")
+    dep = _departures_of(dense, scene)
+    rng = np.random.default_rng(3)
+    goals = np.vstack([random_goals(dep.scene, 10, seed=8), rng.uniform(0, 800, (4, 2)), [[0.0, 0.0], [800.0, 400.0]]])
+    compiled, reference = _last_legs(dep, goals, compiled=True), _last_legs(dep, goals, compiled=False)
+    for a, b in zip(compiled, reference):
+        for x, y in zip(a, b):
+            assert np.array_equal(x, y, equal_nan=True)
+    pots = GoalPotential.many(dep, goals)
+    point = rng.integers(0, dep.shape[0] * dep.shape[1], 2500 * len(goals))
+    owner = np.repeat(np.arange(len(goals)), 2500)
+    at = dep.ensure(point)
+    value_c, pick_c = grid_values(dep, point, at, owner, pots, compiled=True)
+    value_n, pick_n = grid_values(dep, point, at, owner, pots, compiled=False)
+    assert np.array_equal(value_c, value_n) and np.array_equal(pick_c, pick_n)
+    finite = np.isfinite(value_n)
+    assert 0.3 * len(point) < finite.sum() < len(point)  # both kinds of grid point were compared
+    assert (pick_n[finite] >= 0).any() and (pick_n[finite] == -1).any()  # routes round circles and straight ones
+
+
+@pytest.mark.parametrize("dense", [False, True], ids=["cumcm", "dense-scene"])
+def test_route_corners_are_legal_tangent_points_or_the_goal(scene, dense):
+    """Where a grid point's shortest route first touches a clearance circle (the route hint), checked
+    independently: the goal itself where the route is the straight segment (then the value is its length), else a
+    point on a clearance circle, reached by a legal segment (dense samples) tangent to the circle there."""
+    from independent import min_distance
+    from sweeper_env.planner.potential import route_corners
+
+    dep = _departures_of(dense, scene)
+    sc = dep.scene
+    rng = np.random.default_rng(4)
+    seen = {"goal": 0, "circle": 0}
+    for goal in random_goals(sc, 5, seed=12):
+        pot = GoalPotential(dep, goal)
+        index = rng.integers(0, dep.shape[0] * dep.shape[1], 60)
+        values = pot.grid_values(index)
+        corners = route_corners(dep, index, pot.pick[index], np.tile(goal, (len(index), 1)))
+        assert np.array_equal(np.isnan(corners).any(axis=1), ~np.isfinite(values))
+        for p, c, v, pick in zip(dep.point(index), corners, values, pot.pick[index]):
+            if not np.isfinite(v):
+                continue
+            samples = p + np.linspace(0, 1, 400)[:, None] * (c - p)  # the first leg, every 2 units or closer
+            assert min_distance(sc, samples) >= sc.clearance - 1e-6
+            if pick == -1:
+                assert np.array_equal(c, goal) and v == pytest.approx(np.hypot(*(goal - p)), abs=1e-9)
+                seen["goal"] += 1
+            else:
+                centre, radius = dep.graph.centers[pick // 2], dep.graph.radii[pick // 2]
+                assert np.hypot(*(c - centre)) == pytest.approx(radius, abs=1e-7)
+                if np.hypot(*(c - p)) > 1e-6:  # the segment arrives tangentially: perpendicular to the radius
+                    assert abs(np.dot((c - p) / np.hypot(*(c - p)), (c - centre) / radius)) < 1e-6
+                assert np.hypot(*(c - p)) <= v + 1e-9  # the first leg is part of the route
+                seen["circle"] += 1
+    assert seen["goal"] > 5 and seen["circle"] > 5

@@ -460,3 +460,30 @@ def test_only_slow_answers_go_to_disk_and_a_slow_one_says_so(tmp_path, monkeypat
     optimum.fastest(scene, [(0, 0), (100, 700)], 0.5)
     assert "optimising the fastest path through [(0.0, 0.0), (100.0, 700.0)] from heading 0.500 rad" in capsys.readouterr().err
     optimum._fastest_cached.cache_clear()
+
+
+def test_reachable_agrees_with_shortest_from_poses_up_close():
+    """``Planner.reachable`` (the random heading draw's check, which builds no path) is True exactly where
+    ``shortest`` returns a path and False where it raises: on poses beside walls and margins, facing every way,
+    where one or both turning circles are cut."""
+    scene = default_scene()
+    planner = Planner(scene)
+    rng = np.random.default_rng(21)
+    goal = scene.point("C")
+    answers = []
+    while len(answers) < 120:
+        p = rng.uniform(0, 800, 2)
+        c = scene.clearance_at(p[None])[0]
+        near_wall = min(p.min(), 800 - p.max()) < 15
+        if c < scene.clearance or not (c < scene.clearance + 12 or near_wall):
+            continue
+        h = float(rng.uniform(-math.pi, math.pi))
+        try:
+            planner.shortest(p, goal, h)
+            found = True
+        except PlanningError:
+            found = False
+        assert planner.reachable(p, goal, h) == found, (p, h)
+        answers.append(found)
+    assert 5 <= sum(answers) < len(answers) - 5  # both answers were tested
+    assert planner.reachable((0, 0), goal) and not planner.reachable(goal, goal)

@@ -42,10 +42,14 @@ def test_serve_skips_withdrawn_requests_and_sends_planning_errors_back():
     scene = default_scene()
     (pts, h), = queries(1, seed=77)
     requests = io.BytesIO()
-    yardstick._send(requests, ("fastest", 0, (scene, pts, h)))
+    yardstick._send(requests, ("scene", 0, scene))  # a scene goes once; requests name it by its key
+    yardstick._send(requests, ("fastest", 0, (0, pts, h)))
     yardstick._send(requests, ("withdraw", 1, None))
-    yardstick._send(requests, ("fastest", 1, (scene, pts, h)))  # withdrawn before it arrived: skipped
-    yardstick._send(requests, ("fastest", 2, (scene, ((0.0, 0.0), (0.0, 0.0)), None)))  # start = goal: refused
+    yardstick._send(requests, ("fastest", 1, (0, pts, h)))  # withdrawn before it arrived: skipped
+    yardstick._send(requests, ("fastest", 2, (0, ((0.0, 0.0), (0.0, 0.0)), None)))  # start = goal: refused
+    yardstick._send(requests, ("forget", 0, None))  # after the requests before it, not when it arrives
+    yardstick._send(requests, ("scene", 3, scene))
+    yardstick._send(requests, ("fastest", 3, (3, pts, h)))
     requests.seek(0)
 
     class Sink(io.BytesIO):
@@ -69,9 +73,44 @@ def test_serve_skips_withdrawn_requests_and_sends_planning_errors_back():
         except EOFError:
             break
     kinds = [(k, rid) for k, rid, _ in got]
-    assert kinds == [("started", 0), ("done", 0), ("started", 2), ("failed", 2)]
-    assert got[1][2]["time"] == optimum._fastest_computed(scene, pts, h)["time"]
+    assert kinds == [("started", 0), ("done", 0), ("started", 2), ("failed", 2), ("started", 3), ("done", 3)]
+    assert got[1][2]["time"] == got[5][2]["time"] == optimum._fastest_computed(scene, pts, h)["time"]
     assert isinstance(got[3][2], ValueError)
+
+
+def test_worker_sends_each_scene_once_and_again_once_forgotten(monkeypatch, tmp_path):
+    """Requests name their scene by a key (a scene is pickled once, not at every reset); beyond MAX_SCENES the
+    oldest is forgotten and sent again when asked for: the answers stay the planner's own."""
+    from sweeper_env.scene import scene_distribution
+
+    monkeypatch.setenv("SWEEPER_ENV_CACHE", str(tmp_path))
+    monkeypatch.setattr(yardstick, "MAX_SCENES", 1)
+    sent = []
+
+    class Outbox:  # the worker's queue, recording what goes out
+        def __init__(self, inner):
+            self.inner = inner
+
+        def put(self, message):
+            sent.append(message[0] if message is not None else None)
+            self.inner.put(message)
+
+        def get(self):
+            return self.inner.get()
+
+    worker = yardstick.Worker()
+    worker._outbox = Outbox(worker._outbox)
+    try:
+        scenes = [default_scene(), scene_distribution("random").draw(5)]
+        asked = [(scenes[k], ((1.0, 1.0), (40.0 + 5 * k, 30.0 + 3 * k)), None) for k in (0, 0, 1, 1, 0)]
+        ids = [worker.submit(*q) for q in asked]
+        for rid, (scene, pts, h) in zip(ids, asked):
+            ok, answer = worker.take(rid, queued=True)
+            assert ok and answer["time"] == optimum._fastest_computed(scene, pts, h)["time"]
+    finally:
+        worker.close()
+    assert sent[:10] == ["scene", "fastest", "fastest", "scene", "forget", "fastest", "fastest", "scene", "forget",
+                         "fastest"]
 
 
 @pytest.mark.parametrize("worker_on", ["1", "0"])

@@ -127,6 +127,7 @@ class SweeperCore:
         self._name_rows()
         self.targets = np.zeros((n, t, 2))
         self.n_targets = np.full(n, t, np.int64)
+        self._last_target = self.n_targets - 1
         # each episode's start, start heading, goal and start distance, for the infos
         self.start_xy, self.goal_xy = np.zeros((n, 2)), np.zeros((n, 2))
         self.start_heading, self.start_distance = np.zeros(n), np.zeros(n)
@@ -139,6 +140,7 @@ class SweeperCore:
         #: whether the drive runs as the compiled loop (numba installed) or as numpy (the reference)
         self.compiled = kernels.AVAILABLE
         self._everyone = np.ones(self.n, np.bool_)
+        self._index = np.arange(self.n)
         self._corners: np.ndarray | None = None  # the route corners at the robots' positions, once computed
         #: each robot's movers (sweeper_env.env.moving.MoverState; None where the config has none)
         self.mover_states: list = [None] * self.n
@@ -212,32 +214,82 @@ class SweeperCore:
     def infos(self, s: Step | None, robots=None) -> dict:
         """The info of every robot (or of ``robots``) as arrays, by :func:`info_keys`: the step's figures
         (``s``), or a reset's (``s`` None); an episode's end overwrites the summary keys (:meth:`summary`)."""
-        rows = slice(None) if robots is None else np.asarray(robots, int)
-        n = self.n if robots is None else len(rows)
-        zeros, never = np.zeros(n), np.full(n, NO_VALUE)
-        out = {
-            "elapsed_time": self.time[rows].copy(), "distance": self.distance[rows].copy(),
-            "clearance": self.here[rows].copy(),
-            "speed": s.speed[rows] if s is not None else zeros.copy(),
-            "speed_limit": s.limit[rows] if s is not None else np.full(n, self.v0),
-            "speed_limited": s.limited[rows] if s is not None else np.zeros(n, bool),
-            "cost": s.cost[rows] if s is not None else zeros.copy(), "stage": self.stage[rows].copy(),
-            "is_success": np.zeros(n, bool),
-            **{f"reward_{t.name}": (s.terms[t.name][rows] if s is not None else zeros.copy()) for t in REWARD_TERMS},
-            "start": self.start_xy[rows].copy(), "start_heading": self.start_heading[rows].copy(),
-            "goal": self.goal_xy[rows].copy(), "start_distance": self.start_distance[rows].copy(),
-            "scene_seed": self.scene_seed[rows].copy(),
-            "cause": np.array([Cause.NONE] * n, dtype=object), "path_length": self.distance[rows].copy(),
-            "path_time": self.time[rows].copy(), "min_clearance": self.min_clearance[rows].copy(),
-            "total_cost": self.cost[rows].copy(), "optimal_length": never.copy(), "optimal_time": never.copy(),
-            "length_ratio": never.copy(), "time_ratio": never,
-        }
-        if self.config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
-            out["penalty"] = self.penalty[rows].copy()
-        if self.config.has_movers:
-            for key in MOVER_INFO_KEYS:
-                out[key] = never.copy()
+        (fkeys, floats), (bkeys, flags), (ikeys, ints), points, cause = self._info_parts(s, robots)
+        out = dict.fromkeys(self._info_order())
+        out.update(zip(fkeys, floats))
+        out.update(zip(bkeys, flags))
+        out.update(zip(ikeys, ints))
+        out.update(points)
+        out["cause"] = cause
         return out
+
+    def info_row(self, s: Step | None, i: int) -> dict:
+        """Robot ``i``'s info (:meth:`infos`) as Python values (arrays for points), each kind of number
+        converted in one ``tolist``: what the single env returns."""
+        (fkeys, floats), (bkeys, flags), (ikeys, ints), points, cause = self._info_parts(s, slice(i, i + 1))
+        out = dict.fromkeys(self._info_order())
+        out.update(zip(fkeys, floats[:, 0].tolist()))
+        out.update(zip(bkeys, flags[:, 0].tolist()))
+        out.update(zip(ikeys, ints[:, 0].tolist()))
+        for key, value in points.items():
+            out[key] = value[0]
+        out["cause"] = cause[0]
+        return out
+
+    def _info_order(self) -> tuple[str, ...]:
+        """The info's keys in order: :func:`info_keys`, then ``penalty`` in the goal layout, then the movers'."""
+        order = self.__dict__.get("_order")
+        if order is None:
+            order = self._order = (info_keys() + (("penalty",) if self.config.obs_mode == "goal" else ())
+                                   + (MOVER_INFO_KEYS if self.config.has_movers else ()))
+        return order
+
+    def _info_parts(self, s: Step | None, robots) -> tuple:
+        """The info's figures of ``robots`` (None: all; indices, or a slice) by kind, one row per key: ((float
+        keys, (K, n) floats), (flag keys, flags), (int keys, ints), {point key: (n, 2)}, causes (n,) as objects).
+        The keys that read the state are one gather; a reset's step figures are one constant column."""
+        rows = slice(None) if robots is None else robots if isinstance(robots, slice) else np.asarray(robots, int)
+        n = len(self._index[rows])
+        fkeys, state_rows, step_at, episode_at, none_at = self._info_layout()
+        floats = np.empty((len(fkeys), n))
+        floats[:len(state_rows)] = self.state_f[state_rows][:, rows]
+        if s is not None:
+            floats[step_at] = s.speed[rows]
+            floats[step_at + 1] = s.limit[rows]
+            floats[step_at + 2] = s.cost[rows]
+            for k, term in enumerate(REWARD_TERMS):
+                floats[step_at + 3 + k] = s.terms[term.name][rows]
+        else:  # a reset: standing still, at the straight-line limit, nothing earned yet
+            floats[step_at:episode_at] = 0.0
+            floats[step_at + 1] = self.v0
+        floats[episode_at] = self.start_heading[rows]
+        floats[episode_at + 1] = self.start_distance[rows]
+        floats[none_at:] = NO_VALUE
+        flags = np.zeros((2, n), np.bool_)
+        if s is not None:
+            flags[0] = s.limited[rows]
+        ints = np.empty((2, n), np.int64)
+        ints[0], ints[1] = self.stage[rows], self.scene_seed[rows]
+        points = {"start": self.start_xy[rows].copy(), "goal": self.goal_xy[rows].copy()}
+        return ((fkeys, floats), (("speed_limited", "is_success"), flags), (("stage", "scene_seed"), ints), points,
+                np.array([Cause.NONE] * n, dtype=object))
+
+    def _info_layout(self) -> tuple:
+        """(the float keys in their table's order, the state rows the first ones read, where the step's figures,
+        the episode's and the not-yet figures start), built once."""
+        layout = self.__dict__.get("_layout")
+        if layout is None:
+            state = [("elapsed_time", ks.TIME), ("distance", ks.DISTANCE), ("clearance", ks.HERE), ("path_length", ks.DISTANCE),
+                     ("path_time", ks.TIME), ("min_clearance", ks.MIN_CLEARANCE), ("total_cost", ks.COST)]
+            if self.config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
+                state.append(("penalty", ks.PENALTY))
+            step = ["speed", "speed_limit", "cost"] + [f"reward_{t.name}" for t in REWARD_TERMS]
+            none = ["optimal_length", "optimal_time", "length_ratio", "time_ratio"]
+            none += list(MOVER_INFO_KEYS) if self.config.has_movers else []
+            keys = [k for k, _ in state] + step + ["start_heading", "start_distance"] + none
+            layout = self._layout = (keys, [r for _, r in state], len(state), len(state) + len(step),
+                                     len(state) + len(step) + 2)
+        return layout
 
     def summary(self, i: int, cause: Cause) -> dict:
         """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""
@@ -316,8 +368,7 @@ class SweeperCore:
 
     def next_target(self) -> np.ndarray:
         """(N, 2): each robot's next target (its last once all are reached)."""
-        k = np.minimum(self.stage, self.n_targets - 1)
-        return self.targets[np.arange(self.n), k]
+        return self.targets[self._index, np.minimum(self.stage, self._last_target)]
 
     def goal_pair(self) -> tuple[np.ndarray, np.ndarray]:
         """(achieved, desired) goals of the goal layout: positions and next targets in goal-space units."""

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from sweeper_env.env.observation import goal_scale
-from sweeper_env.planner.potential import (Departures, GoalPotential, TourPotential, bilinear_batch, cells, fill, fill_cells,
-                                           first_corner_batch)
+from sweeper_env.planner.potential import (PICK_DTYPE, PICK_NONE, Departures, GoalPotential, TourPotential, bilinear_batch,
+                                           cells, fill, fill_cells, first_corner_batch)
 
-#: Stands in for the first corners where the route hint is off (the compiled gather reads none).
-_NO_FIRST = np.zeros((1, 1, 2))
+#: Stands in for the picks and corners where the route hint is off (the compiled gather reads none).
+_NO_PICKS, _NO_CORNERS = np.zeros((1, 1), PICK_DTYPE), np.zeros((1, 1, 2))
 
 
 class PotentialRows:
@@ -29,8 +29,9 @@ class PotentialRows:
         self.goal_scale = goal_scale(departures.scene.bounds)
         self.points = int(np.prod(departures.shape))
         self.values = np.full((0, self.points), np.nan)
-        # where each grid point's route first touches a clearance circle (the route hint reads it)
-        self.first = np.full((0, self.points, 2), np.nan) if route else None
+        # where each grid point's route first touches a clearance circle, as GoalPotential.pick codes (the route
+        # hint reads it: 2 bytes a point where the corners themselves took 16)
+        self.picks = np.full((0, self.points), PICK_NONE, PICK_DTYPE) if route else None
         self._row_of: dict[int, int] = {}  # id(GoalPotential) -> row
         self._leg: list[GoalPotential | None] = []  # row -> the potential held there
         self._refs: list[int] = []
@@ -39,6 +40,7 @@ class PotentialRows:
         self.robot_rows = np.zeros((n_robots, n_targets), np.int64)  # each robot's row per stage
         self.rest = np.zeros((n_robots, n_targets))  # the remaining legs' length after each stage
         self._holding = np.zeros(n_robots, bool)
+        self._everyone = np.arange(n_robots)
 
     def __setstate__(self, state):
         # a pickle copies the pooled potentials' grids apart from the pool: point them at their rows again
@@ -68,10 +70,10 @@ class PotentialRows:
         values = np.full((old + grow, self.points), np.nan)
         values[:old] = self.values
         self.values = values
-        if self.first is not None:
-            first = np.full((old + grow, self.points, 2), np.nan)
-            first[:old] = self.first
-            self.first = first
+        if self.picks is not None:
+            picks = np.full((old + grow, self.points), PICK_NONE, PICK_DTYPE)
+            picks[:old] = self.picks
+            self.picks = picks
         self._leg += [None] * grow
         self._refs += [0] * grow
         self._pooled += [False] * grow
@@ -82,7 +84,7 @@ class PotentialRows:
 
     def _point(self, leg: GoalPotential, row: int) -> None:
         leg.values = self.values[row]
-        leg.first = self.first[row] if self.first is not None else None
+        leg.pick = self.picks[row] if self.picks is not None else None
 
     def hold(self, robot: int, tour: TourPotential) -> None:
         """Robot ``robot``'s episode uses ``tour``'s legs from now on."""
@@ -102,8 +104,8 @@ class PotentialRows:
         if row is None:  # a shared potential: copied in (and kept in step by the gathers)
             row = self._new_row()
             self.values[row] = leg.values
-            if self.first is not None:
-                self.first[row] = leg.first
+            if self.picks is not None:
+                self.picks[row] = leg.pick
             self._row_of[id(leg)] = row
             self._leg[row] = leg
         self._refs[row] += 1
@@ -115,10 +117,10 @@ class PotentialRows:
             leg = self._leg[row]
             if self._pooled[row]:  # the potential may outlive its episode: it keeps a copy of its grid
                 leg.values = self.values[row].copy()
-                leg.first = self.first[row].copy() if self.first is not None else None
+                leg.pick = self.picks[row].copy() if self.picks is not None else None
             self.values[row] = np.nan  # a pooled potential starts from an empty grid
-            if self.first is not None:
-                self.first[row] = np.nan
+            if self.picks is not None:
+                self.picks[row] = PICK_NONE
             del self._row_of[id(leg)]
             self._leg[row] = None
             self._pooled[row] = False
@@ -135,7 +137,7 @@ class PotentialRows:
             targets = [np.asarray(drawn[k][0][1:], float) for k in own]
             self._reserve(sum(len(t) for t in targets))
             rows = [self._new_row() for _ in range(sum(len(t) for t in targets))]
-            storage = [(self.values[r], self.first[r] if self.first is not None else None) for r in rows]
+            storage = [(self.values[r], self.picks[r] if self.picks is not None else None) for r in rows]
             legs = GoalPotential.many(self.dep, np.concatenate(targets), storage)
             for row, leg in zip(rows, legs):
                 self._row_of[id(leg)] = row
@@ -158,8 +160,7 @@ class PotentialRows:
 
     def _rows(self, stage: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = np.minimum(stage, self.robot_rows.shape[1] - 1)
-        everyone = np.arange(len(stage))
-        return self.robot_rows[everyone, k], self.rest[everyone, k]
+        return self.robot_rows[self._everyone, k], self.rest[self._everyone, k]
 
     def gather(self, x: np.ndarray, y: np.ndarray, stage: np.ndarray, targets: np.ndarray, corners: bool,
                compiled: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -168,20 +169,21 @@ class PotentialRows:
         a compiled loop where ``compiled``, else :func:`bilinear_batch` and :func:`first_corner_batch`."""
         rows, rest = self._rows(stage)
         if not compiled:
-            values = bilinear_batch(self.values, rows, x, y, self.dep, self._leg.__getitem__, self.first) + rest
+            values = bilinear_batch(self.values, rows, x, y, self.dep, self._leg.__getitem__, self.picks) + rest
             if not corners:
                 return values, None
-            return values, first_corner_batch(self.values, self.first, rows, x, y, self.dep, self._leg.__getitem__, targets)
+            return values, first_corner_batch(self.values, self.picks, rows, x, y, self.dep, self._leg.__getitem__, targets)
         from sweeper_env.kernels import step as ks
 
         n = len(rows)
         values, missing = np.empty(n), np.empty(n, np.bool_)
-        out_c = np.empty((n, 2)) if corners else _NO_FIRST[0]
-        first = self.first if corners else _NO_FIRST
-        args = (self.values, first, corners, rows, rest, x, y, self.dep.origin[0], self.dep.origin[1], self.dep.spacing,
-                self.dep.shape[0], self.dep.shape[1], targets, values, out_c, missing)
+        out_c = np.empty((n, 2)) if corners else _NO_CORNERS[0]
+        picks, table = (self.picks, self.dep.corner) if corners else (_NO_PICKS, _NO_CORNERS)
+        args = (self.values, picks, self.dep.slot, table, corners, rows, rest, x, y, self.dep.origin[0], self.dep.origin[1],
+                self.dep.spacing, self.dep.shape[0], self.dep.shape[1], targets, values, out_c, missing)
         if ks.gather(*args):
             i, j = cells(self.dep, x[missing], y[missing])
-            fill_cells(self.values, rows[missing], i, j, self._leg.__getitem__, self.first)
+            fill_cells(self.values, rows[missing], i, j, self._leg.__getitem__, self.picks)
+            args = args[:3] + ((self.dep.corner if corners else _NO_CORNERS),) + args[4:]  # the table may have grown
             ks.gather(*args)
         return values, out_c if corners else None

@@ -17,6 +17,7 @@ import math
 import numpy as np
 
 from sweeper_env import geometry
+from sweeper_env.kernels import step as ks
 from sweeper_env.robot import ROLLOVER_GAIN, ROLLOVER_OFFSET, integrate_batch, speed_limit
 
 #: A curvature action smaller than this is straight: radii beyond 10 / STRAIGHT = 1e7 would only be float
@@ -85,8 +86,7 @@ def drive_numpy(core, actions: np.ndarray, live: np.ndarray):
 
 def drive_compiled(core, actions: np.ndarray, live: np.ndarray):
     """:func:`drive_numpy` as one compiled loop over the robots (:func:`sweeper_env.kernels.step.drive`)."""
-    from sweeper_env.env.core import Step
-    from sweeper_env.kernels import step as ks
+    from sweeper_env.env.core import Step  # the core's module imports this one
 
     n = core.n
     f, b = np.empty((ks.N_OUT_F, n)), np.empty((ks.N_OUT_B, n), np.bool_)

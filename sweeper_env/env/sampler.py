@@ -174,7 +174,7 @@ class EpisodeSampler:
         episode can be won, and has its yardstick.
 
         The swept-disc check of the first 10 units is cheap and rejects most bad headings; the path check
-        (a shortest-path query from the pose, 2 ms) settles the rest, about 1 in 1,000 on the CUMCM scene.
+        (a shortest-path query from the pose, :meth:`~sweeper_env.planner.Planner.reachable`) settles the rest, about 1 in 1,000 on the CUMCM scene.
         It is needed only where neither turning circle is legal whole: where one is, the robot can turn on it
         to any heading, and the planner always finds a path (``tests/test_reliability.py`` checks this on
         thousands of draws near obstacles and walls).
@@ -192,11 +192,8 @@ class EpisodeSampler:
             centres = start + r * np.array([[-u[1], u[0]], [u[1], -u[0]]])
             walls = np.minimum(np.minimum(centres[:, 0] - x0, x1 - centres[:, 0]), np.minimum(centres[:, 1] - y0, y1 - centres[:, 1]))
             whole = (self.world.clearances(centres) >= self.scene.clearance + r) & (walls >= r)
-            if not whole.any():
-                try:
-                    self.planner.shortest(start, target, h)
-                except PlanningError:
-                    continue  # facing a wall or a margin up close: both turning circles are cut
+            if not whole.any() and not self.planner.reachable(start, target, h):
+                continue  # facing a wall or a margin up close: both turning circles are cut
             return h
         within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
         raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line and "

@@ -287,7 +287,7 @@ class SweeperEnv(gym.Env):
         self._episode, self._done = ep, False
         x, y = float(ep.start[0]), float(ep.start[1])
         self._trail = [(x, y)]
-        info = row_info(self.core.infos(None), 0)
+        info = self.core.info_row(None, 0)
         if self.render_mode == "human":
             self.render()
         return self.observation.row(self.observation.observe(self.core)), info
@@ -321,7 +321,7 @@ class SweeperEnv(gym.Env):
         self._done = terminated or truncated
         c = self.core
         self._trail.append((float(c.x[0]), float(c.y[0])))
-        info = row_info(c.infos(s), 0)
+        info = c.info_row(s, 0)
         cause = Cause(int(s.cause[0]))
         if cause:
             info.update(c.summary(0, cause))
@@ -368,17 +368,6 @@ CONFIG_VIEWS = {"dt": "dt", "v0": "v0", "k_max": "k_max", "n_rays": "n_rays", "l
                 "clearance_limit": "clearance_limit", "max_episode_steps": "step_cap"}
 for _name, _field in CONFIG_VIEWS.items():
     setattr(SweeperEnv, _name, property(lambda self, f=_field: getattr(self.config, f), doc=f"The config's ``{_field}``."))
-
-
-def row_info(batched: dict, i: int) -> dict:
-    """Robot ``i``'s info out of the core's batched one, as Python values (arrays for points)."""
-    out = {}
-    for key, value in batched.items():
-        if value.ndim > 1:
-            out[key] = value[i].copy()
-        else:
-            out[key] = value[i].item() if value.dtype != object else value[i]
-    return out
 
 
 def observation_of(config: EnvConfig) -> Observation:

@@ -240,23 +240,32 @@ def _put(infos: dict, values: dict, rows: np.ndarray) -> None:
 def _with_masks(values: dict, rows, n: int) -> dict:
     """Batched infos of sub-envs ``rows`` as Gymnasium's vector info over ``n`` sub-envs: {key: array, "_key":
     mask}, nested dicts likewise; entries of other sub-envs are padded as Gymnasium's sync vector env pads
-    them (zeros, or None for objects)."""
+    them (zeros, or None for objects). The masks are rows of one array (each its own entries)."""
     rows = np.asarray(rows, int)
+    every = len(rows) == n
     out: dict = {}
+    masked = []
     for key, value in values.items():
-        if key.startswith("_"):
+        if key[:1] == "_":
             out[key] = value
             continue
         if isinstance(value, dict):
             out[key] = _with_masks(value, rows, n)
-        elif len(rows) == n and len(value) == n:
+        elif every and len(value) == n:
             out[key] = value
         else:
             full = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
             full[rows] = value
             out[key] = full
-        if f"_{key}" not in values:
-            mask = np.zeros(n, bool)
-            mask[rows] = True
-            out[f"_{key}"] = mask
+        name = _MASK_NAMES.get(key) or _MASK_NAMES.setdefault(key, f"_{key}")
+        if name not in values:
+            out[name] = None  # its place, filled below
+            masked.append(name)
+    masks = np.zeros((len(masked), n), bool)
+    masks[:, rows] = True
+    out.update(zip(masked, masks))
     return out
+
+
+#: "_key" by key (the same few dozen keys at every step).
+_MASK_NAMES: dict[str, str] = {}

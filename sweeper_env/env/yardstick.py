@@ -24,11 +24,15 @@ import struct
 import subprocess
 import sys
 import threading
+from collections import OrderedDict
 from pathlib import Path
 
 #: Requests waiting or running in the worker beyond which new ones are not sent (computed in-process if
 #: needed): a vector env of thousands of robots ends more episodes than one worker can optimise.
 MAX_PENDING = 8
+#: Scenes the worker keeps (sent once each, then named by a key; pickling a scene costs more than an episode's
+#: reset): the oldest is forgotten beyond this many, as a scene distribution draws a new one every episode.
+MAX_SCENES = 32
 _HEADER = struct.Struct("!I")
 
 
@@ -59,6 +63,7 @@ class Worker:
         self._done: dict[int, tuple[bool, object]] = {}
         self._pending: set[int] = set()
         self._next = 0
+        self._scenes: OrderedDict = OrderedDict()  # scene -> its key in the worker, oldest first
         self.alive = True
         # requests go out through a writer thread: a reset never waits on the pipe (a worker still starting,
         # or busy with a drawn scene's first query, reads it late)
@@ -108,7 +113,15 @@ class Worker:
             rid = self._next
             self._next += 1
             self._pending.add(rid)
-        self._outbox.put(("fastest", rid, (scene, points, heading)))
+            key = self._scenes.get(scene)
+            if key is None:  # the scene goes once (in order, ahead of the requests naming it)
+                key = self._scenes[scene] = rid
+                self._outbox.put(("scene", key, scene))
+                if len(self._scenes) > MAX_SCENES:
+                    self._outbox.put(("forget", self._scenes.popitem(last=False)[1], None))
+            else:
+                self._scenes.move_to_end(scene)
+        self._outbox.put(("fastest", rid, (key, points, heading)))
         return rid
 
     def take(self, rid: int, queued: bool = False):
@@ -210,6 +223,7 @@ def serve(stdin=None, stdout=None) -> None:
     stdin, stdout = stdin or sys.stdin.buffer, stdout or sys.stdout.buffer
     queue: deque = deque()
     withdrawn: set[int] = set()
+    scenes: dict = {}  # key -> scene, as the requests name them
     lock = threading.Condition()
     closed = []
 
@@ -220,8 +234,10 @@ def serve(stdin=None, stdout=None) -> None:
                 with lock:
                     if kind == "withdraw":
                         withdrawn.add(rid)
-                    else:
-                        queue.append((rid, args))
+                    elif kind == "scene":
+                        scenes[rid] = args
+                    else:  # a request, or a scene to forget once the requests before it are done
+                        queue.append((kind, rid, args))
                     lock.notify()
         except (EOFError, OSError):
             with lock:
@@ -235,14 +251,18 @@ def serve(stdin=None, stdout=None) -> None:
                 lock.wait()
             if not queue:
                 return
-            rid, args = queue.popleft()
+            kind, rid, args = queue.popleft()
+            if kind == "forget":
+                scenes.pop(rid, None)
+                continue
             if rid in withdrawn:
                 withdrawn.discard(rid)
                 continue
         try:
             _send(stdout, ("started", rid, None))
             try:
-                answer = ("done", rid, optimum.fastest(*args))
+                key, points, heading = args
+                answer = ("done", rid, optimum.fastest(scenes[key], points, heading))
             except Exception as exc:  # the planner's refusal travels back as the exception it is
                 answer = ("failed", rid, exc)
             _send(stdout, answer)

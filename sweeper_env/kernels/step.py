@@ -190,11 +190,12 @@ def _drive(actions, live, state_f, state_i, aimed, n_targets, p, obox, oidx, edg
         out_b[B_GOAL, i] = state_i[STAGE, i] == n_targets[i]
 
 
-def _gather(values, first, use_first, rows, rest, x, y, ox, oy, spacing, nx, ny, goals, out_v, out_c, missing):
+def _gather(values, picks, slot, table, use_first, rows, rest, x, y, ox, oy, spacing, nx, ny, goals, out_v, out_c, missing):
     """The bilinear potential (plus the legs after, ``rest``) at each robot's (x, y) from row ``rows[n]`` of
     ``values`` (:func:`sweeper_env.planner.potential.bilinear_batch`), and with ``use_first`` its route
-    corner (:func:`~sweeper_env.planner.potential.first_corner_batch`). A robot whose cell has a corner not
-    computed yet (NaN) is flagged in ``missing`` and left; returns how many were."""
+    corner (:func:`~sweeper_env.planner.potential.first_corner_batch`: the ``picks`` of the rows, read in the
+    departure tables' ``table`` of tangent points at row ``slot[k]`` of grid point k, or the goal). A robot
+    whose cell has a corner not computed yet (NaN) is flagged in ``missing`` and left; returns how many were."""
     count = 0
     r2 = 2 ** 0.5
     for n in range(rows.shape[0]):
@@ -229,10 +230,12 @@ def _gather(values, first, use_first, rows, rest, x, y, ox, oy, spacing, nx, ny,
             for m in range(4):
                 if v[m] < math.inf and gaps[m] < best:
                     best, pick = gaps[m], m
-            if pick < 0:
+            code = picks[row, corner[pick]] if pick >= 0 else -1
+            if code < 0:  # no legal corner, or the route goes straight to the goal (PICK_GOAL)
                 out_c[n, 0], out_c[n, 1] = goals[n, 0], goals[n, 1]
             else:
-                out_c[n, 0], out_c[n, 1] = first[row, corner[pick], 0], first[row, corner[pick], 1]
+                at = slot[corner[pick]]
+                out_c[n, 0], out_c[n, 1] = table[at, code, 0], table[at, code, 1]
     return count
 
 

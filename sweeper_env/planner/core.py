@@ -88,6 +88,16 @@ class Planner:
             raise PlanningError(self._no_path(s, g, heading_rad))
         return path
 
+    def reachable(self, start, goal, heading_rad: float | None = None) -> bool:
+        """Whether :meth:`shortest` finds a path (it raises PlanningError exactly where this is False), without
+        building the path."""
+        s, g = self._point(start, "start"), self._point(goal, "goal")
+        heading_rad = _heading(heading_rad)
+        if np.hypot(*(g - s)) < 1e-9:
+            return False
+        first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
+        return bool(np.isfinite(self.graph.shortest_many([first], [point_terminal(g)])[0][0, 0]))
+
     def _no_path(self, s, g, heading_rad) -> str:
         where = f"from ({s[0]:g}, {s[1]:g}) to ({g[0]:g}, {g[1]:g})"
         if heading_rad is not None:

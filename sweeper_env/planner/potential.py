@@ -26,7 +26,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
-from sweeper_env import geometry
+from sweeper_env import geometry, kernels
 from sweeper_env.planner.field import checked_points
 from sweeper_env.planner.graph import DIRECTIONS, TOL, GraphQuery, TangentGraph
 
@@ -35,6 +35,13 @@ TWO_PI = 2.0 * math.pi
 BLOCK = 2
 #: Grid points a departure table has room for before it first grows (it doubles from there).
 FIRST_ROWS = 256
+#: The departure tables: (name, dtype, shape of a grid point's row; "C" is the number of candidates).
+_TABLES = (("node", np.int32, ("C",)), ("line", float, ("C",)), ("key", float, ("C",)), ("to_next", float, ("C",)),
+           ("arc_ok", bool, ("C",)), ("legal", bool, ()), ("corner", float, ("C", 2)))
+#: :attr:`GoalPotential.pick` codes beside a candidate's index: the route goes straight to the goal / no value.
+PICK_GOAL, PICK_NONE = -1, -2
+#: The pick's dtype (a scene of up to 16,383 obstacle corners).
+PICK_DTYPE = np.int16
 
 
 class NodeDistances:
@@ -130,7 +137,8 @@ class Departures:
 
     For grid point q and candidate (circle, direction) j: ``line`` |q t| (inf where the tangent does not
     exist or breaks the rules), ``key`` the travel angle of t on the circle, ``to_next`` the sweep from t to
-    the next static node ``node``, and ``arc_ok`` whether that arc is legal.
+    the next static node ``node``, ``arc_ok`` whether that arc is legal, and ``corner`` the point t itself (a
+    route's first corner, which a goal's potential keeps as the index j: :attr:`GoalPotential.pick`).
     """
 
     def __init__(self, graph: TangentGraph, spacing: float, nodes: NodeDistances | None = None, all_pairs: bool = True):
@@ -153,9 +161,8 @@ class Departures:
     def _tables(self, rows: int) -> None:
         """(Re)allocate the tables with room for ``rows`` grid points, keeping the rows computed so far."""
         c, old = self.n_cand, self.used
-        for name, dtype, width in (("node", np.int32, c), ("line", float, c), ("key", float, c), ("to_next", float, c),
-                                   ("arc_ok", bool, c), ("legal", bool, None)):
-            table = np.empty((rows, width) if width is not None else rows, dtype)
+        for name, dtype, shape in _TABLES:
+            table = np.empty((rows,) + tuple(c if n == "C" else n for n in shape), dtype)
             if old:
                 table[:old] = getattr(self, name)[:old]
             setattr(self, name, table)
@@ -175,10 +182,10 @@ class Departures:
         todo = np.unique(index[self.slot[index] < 0])
         if len(todo):
             out = departures(self.graph, self.nodes, self.point(todo))
-            if self.used + len(todo) > len(self.legal):
-                self._tables(max(2 * len(self.legal), self.used + len(todo)))
+            if self.used + len(todo) > len(self.legal):  # doubled, up to the whole grid
+                self._tables(max(min(2 * len(self.legal), len(self.slot)), self.used + len(todo)))
             rows = np.arange(self.used, self.used + len(todo))
-            for name, value in zip(("node", "line", "key", "to_next", "arc_ok", "legal"), out):
+            for (name, _, _), value in zip(_TABLES, out):
                 getattr(self, name)[rows] = value
             self.slot[todo] = rows
             self.used += len(todo)
@@ -217,7 +224,10 @@ def departures(graph: TangentGraph, nodes: NodeDistances, points: np.ndarray):
         arc_ok[check] = _arcs_legal(graph, c[check % len(c)], angle.ravel()[check], (sweep * dd).ravel()[check])
     line = np.where(seg_ok.reshape(ok.shape), np.hypot(*(t_to - p[:, None]).transpose(2, 0, 1)), np.inf)
     key = np.mod(angle * d[None], TWO_PI)
-    return node.astype(np.int32), line, key, sweep, arc_ok.reshape(ok.shape), legal_point
+    # the tangent point again, from its travel angle (the arithmetic the route hint's corners have always had)
+    back = key * d[None]
+    corner = graph.centers[c][None] + graph.radii[c][None, :, None] * np.stack([np.cos(back), np.sin(back)], axis=-1)
+    return node.astype(np.int32), line, key, sweep, arc_ok.reshape(ok.shape), legal_point, corner
 
 
 def _arcs_legal(graph: TangentGraph, circle: np.ndarray, start: np.ndarray, signed_sweep: np.ndarray) -> np.ndarray:
@@ -237,8 +247,9 @@ class GoalPotential:
 
     def __init__(self, departures: Departures, goal: np.ndarray, _legs: tuple | None = None,
                  storage: tuple[np.ndarray, np.ndarray] | None = None):
-        """``storage``: (values (P,), first (P, 2)) arrays to keep the grid in, all NaN (a row of a pool that
-        many potentials gather from); by default the potential allocates its own."""
+        """``storage``: (values (P,) float, pick (P,) int16 or None) arrays to keep the grid in, values all NaN (a
+        row of a pool that many potentials gather from; a pick of None keeps no first corners); by default the
+        potential allocates its own."""
         self.dep = departures
         self.graph = departures.graph
         self.scene = self.graph.scene
@@ -247,16 +258,17 @@ class GoalPotential:
         self.shape = departures.shape
         points = self.shape[0] * self.shape[1]
         if storage is None:
-            storage = np.full(points, np.nan), np.full((points, 2), np.nan)
+            storage = np.full(points, np.nan), np.full(points, PICK_NONE, PICK_DTYPE)
         # per grid point: the exact distance-to-go, and where its shortest route first touches a clearance
-        # circle (or the goal itself)
-        self.values, self.first = storage
+        # circle: the departure candidate whose tangent point that is (Departures.corner), or PICK_GOAL where
+        # the route goes straight to the goal (PICK_NONE where there is no value)
+        self.values, self.pick = storage
         self.node_to_goal, self.leg_key, self.leg_line = _legs if _legs is not None else _last_legs(departures, self.goal[None])[0]
 
     @classmethod
     def many(cls, departures: Departures, goals: np.ndarray, storage: list | None = None) -> list["GoalPotential"]:
         """The potentials of ``goals`` (K, 2), their last legs checked in one batch (``storage``: one
-        (values, first) pair per goal, as for the constructor)."""
+        (values, pick) pair per goal, as for the constructor)."""
         legs = _last_legs(departures, np.asarray(goals, float))
         storage = storage if storage is not None else [None] * len(goals)
         return [cls(departures, g, leg, st) for g, leg, st in zip(goals, legs, storage)]
@@ -328,7 +340,7 @@ class GoalPotential:
         order = np.argsort(np.hypot(px - np.array([i, i + 1, i, i + 1]), py - np.array([j, j, j + 1, j + 1])), kind="stable")
         for k in corners[order]:
             if np.isfinite(self.values[k]):
-                return self.first[k]
+                return route_corners(self.dep, np.array([k]), self.pick[[k]], self.goal[None])[0]
         return self.goal
 
     def exact_at_grid(self, x: float, y: float) -> float:
@@ -338,10 +350,50 @@ class GoalPotential:
         return float(self.grid_values(np.array([i * self.shape[1] + j]))[0])
 
 
-def _last_legs(departures: Departures, goals: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _last_legs(departures: Departures, goals: np.ndarray, compiled: bool | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per goal: every static node's shortest distance to it (min over the last legs off a circle onto it),
     and per candidate (circle, direction) the last leg's tangent point (a travel angle) and length, kept
-    for paths touching one circle between two of its nodes. All goals' legs are checked in one batch."""
+    for paths touching one circle between two of its nodes. All goals' legs are checked in one batch: by the
+    compiled loops of :mod:`sweeper_env.kernels.potential` where ``compiled`` (by default where numba is on),
+    else by :func:`_last_legs_numpy`, the reference; the two agree bit for bit."""
+    compiled = kernels.AVAILABLE if compiled is None else compiled
+    if not compiled or not len(goals):
+        return _last_legs_numpy(departures, goals)
+    from sweeper_env.kernels import potential as kp
+
+    g, nodes, scene = departures.graph, departures.nodes, departures.scene
+    c_count = len(g.radii)
+    shape = (len(goals), 2 * c_count)
+    node, check = np.empty(shape, np.int64), np.empty(shape, np.bool_)
+    sweep, angle, key, line, ok = np.empty(shape), np.empty(shape), np.empty(shape), np.empty(shape), np.empty(shape, np.bool_)
+    centers = np.repeat(g.centers, 2, axis=0)
+    x0, y0, x1, y1 = scene.bounds
+    if kp.last_legs(np.ascontiguousarray(goals, float), centers[:, 0].copy(), centers[:, 1].copy(), departures.radius,
+                    np.tile(DIRECTIONS, c_count), nodes.group_start, nodes.group_end, nodes.sorted_key, nodes.key,
+                    nodes.order, nodes.next_ok, x0, y0, x1, y1, scene.clearance, TOL, *geometry.kernel_arrays(scene),
+                    node, sweep, angle, key, line, ok, check):
+        r, j = np.nonzero(check)  # legs whose arc from the node lies in a chain arc broken further on
+        d = np.where(j % 2 == 0, 1.0, -1.0)
+        ok[r, j] = _arcs_legal(g, j // 2, angle[r, j] - d * sweep[r, j], d * sweep[r, j])
+    if nodes.all_pairs:
+        to_goal = np.empty((len(goals), g.n_static_nodes))
+        kp.to_goal(nodes.distance, node, sweep, line, ok, departures.radius, to_goal)
+    else:
+        to_goal = [_to_goal_of(nodes, node[k], sweep[k], line[k], ok[k], departures.radius) for k in range(len(goals))]
+    return [(to_goal[k], key[k], line[k]) for k in range(len(goals))]
+
+
+def _to_goal_of(nodes: NodeDistances, node: np.ndarray, sweep: np.ndarray, line: np.ndarray, ok: np.ndarray,
+                radius: np.ndarray) -> np.ndarray:
+    """One goal's node distances from its last legs (candidates where ``ok``)."""
+    legs = np.flatnonzero(ok)
+    if not legs.size or nodes.graph.n_static_nodes == 0:
+        return np.full(nodes.graph.n_static_nodes, np.inf)
+    return nodes.to_goal(node[legs], sweep[legs] * radius[legs] + line[legs])
+
+
+def _last_legs_numpy(departures: Departures, goals: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`_last_legs` in array passes (the reference)."""
     g, nodes, scene = departures.graph, departures.nodes, departures.scene
     k_goals = len(goals)
     c = np.repeat(np.arange(len(g.radii)), 2)
@@ -364,39 +416,65 @@ def _last_legs(departures: Departures, goals: np.ndarray) -> list[tuple[np.ndarr
         dc = dd.ravel()[check]
         ok.ravel()[check] = _arcs_legal(g, cc.ravel()[check], angle.ravel()[check] - dc * sweep.ravel()[check],
                                         dc * sweep.ravel()[check])
-    out = []
-    for k in range(k_goals):
-        legs = np.flatnonzero(ok[k])
-        if not legs.size or g.n_static_nodes == 0:
-            to_goal = np.full(g.n_static_nodes, np.inf)
-        else:
-            last = sweep[k, legs] * g.radii[c[legs]] + line[k, legs]
-            to_goal = nodes.to_goal(node[k, legs], last)
-        out.append((to_goal, key[k], line[k]))
-    return out
+    return [(_to_goal_of(nodes, node[k], sweep[k], line[k], ok[k], departures.radius), key[k], line[k]) for k in range(k_goals)]
 
 
 def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     """Compute the missing grid values of ``potentials`` at ``indices`` (one array each), all at once: the
-    departures of new grid points in one call, every (grid point, potential) pair in one array pass, and
-    every direct segment that could matter in one clearance check."""
+    departures of new grid points in one call, then every (grid point, potential) pair in one pass
+    (:func:`grid_values`)."""
     todo = [np.unique(ix[np.isnan(pot.values[ix])]) for pot, ix in zip(potentials, indices)]
     live = [k for k, t in enumerate(todo) if len(t)]
     if not live:
         return
     dep = potentials[live[0]].dep
-    scene = dep.scene
     point = np.concatenate([todo[k] for k in live])
     owner = np.repeat(np.arange(len(live)), [len(todo[k]) for k in live])  # row -> potential (of live)
-    at = dep.ensure(point)  # the points' rows in the departure tables
     pots = [potentials[k] for k in live]
-    leg_key = np.stack([p.leg_key for p in pots])[owner]
-    leg_line = np.stack([p.leg_line for p in pots])[owner]
-    goal = np.stack([p.goal for p in pots])[owner]
+    value, pick = grid_values(dep, point, dep.ensure(point), owner, pots)
+    ends = np.cumsum([len(todo[k]) for k in live])
+    for pot, lo, hi in zip(pots, np.r_[0, ends[:-1]], ends):
+        pot.values[point[lo:hi]] = value[lo:hi]
+        if pot.pick is not None:  # a pool row kept without the route hint has none
+            pot.pick[point[lo:hi]] = pick[lo:hi]
+
+
+def grid_values(dep: Departures, point: np.ndarray, at: np.ndarray, owner: np.ndarray, pots: list[GoalPotential],
+                compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The exact distance-to-go (and the pick, see :attr:`GoalPotential.pick`) at grid points ``point`` (their
+    departure rows ``at``) of potentials ``pots[owner[n]]``: the compiled loops of
+    :mod:`sweeper_env.kernels.potential` where ``compiled`` (by default where numba is on), else
+    :func:`grid_values_numpy`. The two agree bit for bit."""
+    compiled = kernels.AVAILABLE if compiled is None else compiled
+    to_goal = np.stack([p.node_to_goal for p in pots])
+    leg_key, leg_line = np.stack([p.leg_key for p in pots]), np.stack([p.leg_line for p in pots])
+    goal = np.stack([p.goal for p in pots])
+    if not compiled:
+        return grid_values_numpy(dep, point, at, owner, to_goal, leg_key, leg_line, goal)
+    from sweeper_env.kernels import potential as kp
+
+    m, c, scene = len(point), dep.n_cand, dep.scene
+    via, pick, value = np.empty(m), np.empty(m, np.int64), np.empty(m)
+    one, between = np.empty((m, c), np.int8), np.empty((m, c))
+    if kp.routes(at, owner, dep.graph.n_static_nodes, dep.node, dep.line, dep.key, dep.to_next, dep.arc_ok, dep.radius,
+                 to_goal, leg_key, leg_line, via, pick, one, between):
+        r, j = np.nonzero(one == 2)  # arcs inside a chain arc broken further on: checked as the numpy pass does
+        d = np.where(j % 2 == 0, 1.0, -1.0)
+        one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[at[r], j] * d, d * between[r, j])
+    kp.finish(at, owner, point, dep.line, dep.legal, dep.radius, leg_line, goal, dep.origin[0], dep.origin[1], dep.spacing,
+              dep.shape[1], scene.clearance, TOL, one, between, via, pick, *geometry.kernel_arrays(scene), value)
+    return value, pick
+
+
+def grid_values_numpy(dep: Departures, point: np.ndarray, at: np.ndarray, owner: np.ndarray, to_goal: np.ndarray,
+                      leg_key: np.ndarray, leg_line: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`grid_values` in array passes (the reference), from the potentials' stacked node distances
+    ``to_goal`` (K, nodes), last legs ``leg_key`` and ``leg_line`` (K, C) and goals (K, 2)."""
+    scene = dep.scene
+    leg_key, leg_line, goal = leg_key[owner], leg_line[owner], goal[owner]
     via = np.full(len(point), np.inf)
-    pick = np.zeros(len(point), int)  # the departure (circle, direction) the best route leaves on
+    pick = np.zeros(len(point), np.int64)  # the departure (circle, direction) the best route leaves on
     if dep.graph.n_static_nodes:  # onto a circle, to its next node, through the graph, off onto the goal
-        to_goal = np.stack([p.node_to_goal for p in pots])
         through = dep.cost(at) + to_goal[owner[:, None], dep.node[at]]
         pick = np.argmin(through, axis=1)
         via = through[np.arange(len(point)), pick]
@@ -408,17 +486,14 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
         r, j = np.nonzero(unsure)
         d = np.where(j % 2 == 0, 1.0, -1.0)
         one[r, j] = _arcs_legal(dep.graph, j // 2, dep.key[at][r, j] * d, d * between[r, j])
-    first = goal.copy()
     if dep.n_cand:  # a scene without obstacles has no circles to go round
         length = np.where(one, dep.line[at] + dep.radius[None] * between + leg_line, np.inf)
         best_one = np.argmin(length, axis=1)
         shorter = length[np.arange(len(point)), best_one] < via
         pick = np.where(shorter, best_one, pick)
         via = np.where(shorter, length[np.arange(len(point)), best_one], via)
-        # where the route first touches a clearance circle: the tangent point of the chosen departure
-        circle = pick // 2
-        angle = dep.key[at, pick] * np.where(pick % 2 == 0, 1.0, -1.0)
-        first = dep.graph.centers[circle] + dep.graph.radii[circle][:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    else:
+        pick = np.full(len(point), PICK_GOAL, np.int64)
     legal = dep.legal[at]
     p = dep.point(point)
     direct = np.hypot(*(goal - p).T)
@@ -426,14 +501,22 @@ def fill(potentials: list[GoalPotential], indices: list[np.ndarray]) -> None:
     if len(maybe):
         seen = geometry.min_clearance_segments(scene, p[maybe], goal[maybe], scene.clearance) >= scene.clearance - TOL
         via[maybe[seen]] = direct[maybe[seen]]
-        first[maybe[seen]] = goal[maybe[seen]]
+        pick[maybe[seen]] = PICK_GOAL
     value = np.where(legal, via, np.inf)
-    first[~np.isfinite(value)] = np.nan
-    ends = np.cumsum([len(todo[k]) for k in live])
-    for pot, lo, hi in zip(pots, np.r_[0, ends[:-1]], ends):
-        pot.values[point[lo:hi]] = value[lo:hi]
-        if pot.first is not None:  # a pool row kept without the route hint has none
-            pot.first[point[lo:hi]] = first[lo:hi]
+    pick[~np.isfinite(value)] = PICK_NONE
+    return value, pick
+
+
+def route_corners(dep: Departures, index: np.ndarray, pick: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(M, 2): where the shortest routes from grid points ``index`` first touch a clearance circle, from their
+    picks (:attr:`GoalPotential.pick`): the chosen departure's tangent point, the goal (``goal``, (M, 2)) where
+    the route goes straight there, NaN where there is no route."""
+    out = np.full((len(index), 2), np.nan)
+    circle = pick >= 0
+    out[circle] = dep.corner[dep.slot[index[circle]], pick[circle]]
+    straight = pick == PICK_GOAL
+    out[straight] = goal[straight]
+    return out
 
 
 def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
@@ -460,27 +543,27 @@ def _cells(departures: Departures, x: np.ndarray, y: np.ndarray):
 
 
 def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, potential_of_row,
-               first: np.ndarray | None = None) -> None:
+               picks: np.ndarray | None = None) -> None:
     """Compute the grid values around cells (i[n], j[n]) of the potentials of rows ``rows[n]`` (one batch),
-    and copy them into those rows of ``matrix`` (and ``first``, the rows' first corners, when given)."""
+    and copy them into those rows of ``matrix`` (and ``picks``, the rows' first-corner picks, when given)."""
     pots = [potential_of_row(r) for r in rows]
     blocks = [potential.block(a, b) for potential, a, b in zip(pots, i, j)]
     fill(pots, blocks)
     for potential, block, row in zip(pots, blocks, rows):
         matrix[row, block] = potential.values[block]
-        if first is not None:
-            first[row, block] = potential.first[block]
+        if picks is not None:
+            picks[row, block] = potential.pick[block]
 
 
 def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, corners: np.ndarray,
-            potential_of_row, first: np.ndarray | None = None) -> np.ndarray:
+            potential_of_row, picks: np.ndarray | None = None) -> np.ndarray:
     """The grid values (N, 4) at ``corners``, read from row ``rows[n]`` of ``matrix``; missing ones are
-    computed (in one batch) into the potentials and copied into ``matrix`` (and ``first``, the rows' first
-    corners, when given)."""
+    computed (in one batch) into the potentials and copied into ``matrix`` (and ``picks``, the rows'
+    first-corner picks, when given)."""
     v = matrix[rows[:, None], corners]
     missing = np.flatnonzero(np.isnan(v).any(axis=1))
     if len(missing):
-        fill_cells(matrix, rows[missing], i[missing], j[missing], potential_of_row, first)
+        fill_cells(matrix, rows[missing], i[missing], j[missing], potential_of_row, picks)
         v[missing] = matrix[rows[missing][:, None], corners[missing]]
     return v
 
@@ -491,30 +574,31 @@ def cells(departures: Departures, x: np.ndarray, y: np.ndarray) -> tuple[np.ndar
 
 
 def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,
-                   potential_of_row, first: np.ndarray | None = None) -> np.ndarray:
+                   potential_of_row, picks: np.ndarray | None = None) -> np.ndarray:
     """:meth:`GoalPotential.at` for N points at once, the n-th read from row ``rows[n]`` of ``matrix``
-    (where ``potential_of_row(r)`` keeps its grid values); missing corners are computed on the way."""
+    (where ``potential_of_row(r)`` keeps its grid values); missing corners are computed on the way (into
+    ``picks`` too, when given)."""
     px, py, i, j, corners = _cells(departures, x, y)
     fx, fy = px - i, py - j
-    v = _gather(matrix, rows, i, j, corners, potential_of_row, first)
+    v = _gather(matrix, rows, i, j, corners, potential_of_row, picks)
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
         v[bad] = _fill_margin(v[bad], departures.spacing)
     return (v[:, 0] * (1 - fx) + v[:, 1] * fx) * (1 - fy) + (v[:, 2] * (1 - fx) + v[:, 3] * fx) * fy
 
 
-def first_corner_batch(matrix: np.ndarray, first: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
+def first_corner_batch(matrix: np.ndarray, picks: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
                        departures: Departures, potential_of_row, goals: np.ndarray) -> np.ndarray:
-    """:meth:`GoalPotential.first_corner` for N points at once (``first[r]`` holds row r's first corners
+    """:meth:`GoalPotential.first_corner` for N points at once (``picks[r]`` holds row r's first-corner picks
     beside its values in ``matrix``): the first corner of the nearest legal grid point of each point's
     cell, or the point's goal (``goals``, N x 2) where none is legal."""
     px, py, i, j, corners = _cells(departures, x, y)
-    v = _gather(matrix, rows, i, j, corners, potential_of_row, first)
+    v = _gather(matrix, rows, i, j, corners, potential_of_row, picks)
     gap = np.hypot(px[:, None] - (i[:, None] + np.array([0, 1, 0, 1])), py[:, None] - (j[:, None] + np.array([0, 0, 1, 1])))
     order = np.argsort(gap, axis=1, kind="stable")  # as np.argsort of the four in first_corner
     legal = np.isfinite(np.take_along_axis(v, order, axis=1))
     pick = np.take_along_axis(corners, order, axis=1)[np.arange(len(x)), np.argmax(legal, axis=1)]
-    out = first[rows, pick]
+    out = route_corners(departures, pick, picks[rows, pick], goals)
     none = ~legal.any(axis=1)
     out[none] = goals[none]
     return out

@@ -189,8 +189,8 @@ class Scene:
             raise SceneError(f"{what} must be two finite numbers (x, y), got {point!r}")
         if not self.inside_bounds(p)[0]:
             raise SceneError(f"{what} ({p[0]:g}, {p[1]:g}) is outside the bounds {self.bounds}")
-        d = self.obstacle_distances(p)[0]
-        if d.size:
+        if self.obstacles and self.clearance_at(p)[0] < self.clearance - 1e-9:  # the compiled query; then the names
+            d = self.obstacle_distances(p)[0]
             k = int(np.argmin(d))
             if d[k] < self.clearance - 1e-9:
                 raise SceneError(
