@@ -278,13 +278,15 @@ spent = dict.fromkeys(("random", "fastest", "shortest"), 0.0)
 steps = dict.fromkeys(spent, 0)
 wins = dict.fromkeys(("fastest", "shortest"), 0)
 # in rounds (random actions, then each optimum on a slice of the episodes), so that a drift of the host's
-# speed during the run weighs on every row alike
+# speed during the run weighs on every row alike; "shortest" (which asks the worker nothing) goes between the
+# random actions and "fastest", so that a random episode's request the worker started before the episode
+# failed does not hold up the first replayed ones (a round's artefact: one policy's episodes are alike)
 for part in np.array_split(np.arange(len(episodes)), chunks):
     n = int(sys.argv[3]) // chunks
     rate, _ = b.run_single(envs["random"], n, seed=len(part))
     spent["random"] += n / rate
     steps["random"] += n
-    for kind in ("fastest", "shortest"):
+    for kind in ("shortest", "fastest"):
         env = envs[kind]
         t = time.perf_counter()
         for k in part:
