@@ -243,6 +243,15 @@ def _with_masks(values: dict, rows, n: int) -> dict:
     them (zeros, or None for objects). The masks are rows of one array (each its own entries)."""
     rows = np.asarray(rows, int)
     every = len(rows) == n
+    if every:  # every sub-env's entry: the arrays as they are, beside all-True masks (a step's info)
+        plan = _FULL_PLANS.get(keys := tuple(values))
+        if plan is None:
+            plan = _FULL_PLANS[keys] = _full_plan(values)
+        if plan and all(len(values[key]) == n for key in plan[1]):
+            out = dict.fromkeys(plan[0])
+            out.update(values)
+            out.update(zip(plan[2], np.ones((len(plan[2]), n), bool)))
+            return out
     out: dict = {}
     masked = []
     for key, value in values.items():
@@ -269,3 +278,22 @@ def _with_masks(values: dict, rows, n: int) -> dict:
 
 #: "_key" by key (the same few dozen keys at every step).
 _MASK_NAMES: dict[str, str] = {}
+#: _with_masks's plans for infos of every sub-env, by their keys: (the output's keys in order, the keys of
+#: arrays, the masks to add), or () where an entry is a nested dict (the general path serves those).
+_FULL_PLANS: dict[tuple, tuple] = {}
+
+
+def _full_plan(values: dict) -> tuple:
+    if any(isinstance(value, dict) for value in values.values()):
+        return ()
+    order, arrays, masks = [], [], []
+    for key in values:
+        order.append(key)
+        if key[:1] == "_":
+            continue
+        arrays.append(key)
+        name = _MASK_NAMES.get(key) or _MASK_NAMES.setdefault(key, f"_{key}")
+        if name not in values:
+            order.append(name)
+            masks.append(name)
+    return order, arrays, masks

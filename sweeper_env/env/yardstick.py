@@ -275,3 +275,6 @@ if __name__ == "__main__":
 
     optimum.NOTICE_S = math.inf  # the worker is in the background: no "still optimising" lines from it
     serve()
+    # gone at once: a normal shutdown would wait for the reader thread's lock on stdin, which it may hold in a
+    # read when the env's process left (a "could not acquire lock" fatal error); every answer is flushed
+    os._exit(0)
