@@ -136,7 +136,7 @@ class SweeperVectorEnv(VectorEnv):
             raise ValueError(f"actions must be finite; sub-envs {np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()} are not")
         resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         live = ~resetting
-        s = core.step(a, live)
+        s = core.step(a, live if resetting.any() else None)  # None: every robot (the core's quicker path)
         rewards = s.reward
         if self.observation.layout == "goal":  # the sparse reward of SweeperEnv.compute_reward, batched
             achieved, _ = core.goal_pair()
