@@ -150,6 +150,9 @@ class Departures:
         self.origin = np.array([x0, y0])
         self.shape = (int(np.ceil((x1 - x0) / spacing)) + 1, int(np.ceil((y1 - y0) / spacing)) + 1)
         n_points, self.n_cand = self.shape[0] * self.shape[1], 2 * len(graph.radii)
+        if self.n_cand > np.iinfo(PICK_DTYPE).max:  # a pick names a candidate in PICK_DTYPE
+            raise ValueError(f"a scene of {len(graph.radii)} clearance circles is beyond the shaping potential's "
+                             f"{np.iinfo(PICK_DTYPE).max // 2}")
         self.radius = np.repeat(graph.radii, 2)  # of candidate j
         # the tables hold a row per grid point computed so far, in the order computed: ``slot`` maps a grid point
         # to its row (-1: not yet). A drawn scene's episode visits a few hundred points of 10,201, so its reset
