@@ -66,21 +66,6 @@ def bare_pymunk(n: int, n_rays: int = 32) -> float:
     return n / (time.perf_counter() - t)
 
 
-def run_single(env, n: int, seed: int = 0) -> tuple[float, float]:
-    """(steps/s, mean episode length) of ``n`` uniform random steps, resetting at each episode's end."""
-    rng = np.random.default_rng(seed)
-    acts = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
-    env.reset(seed=seed)
-    episodes = 0
-    t = time.perf_counter()
-    for a in acts:
-        _, _, term, trunc, _ = env.step(a)
-        if term or trunc:
-            env.reset()
-            episodes += 1
-    return n / (time.perf_counter() - t), n / max(episodes, 1)
-
-
 def single_stepper(env, seed: int = 0):
     """A function that steps ``env`` k more uniform random steps (resetting at each episode's end) and returns
     their steps/s; and a dict counting the steps and episodes so far."""
@@ -121,6 +106,17 @@ def vector_stepper(venv, warm: int, seed: int = 0):
     return run
 
 
+def run_single(env, n: int, seed: int = 0) -> tuple[float, float]:
+    """(steps/s, mean episode length) of ``n`` uniform random steps, resetting at each episode's end."""
+    run, count = single_stepper(env, seed)
+    return run(n), n / max(count["episodes"], 1)
+
+
+def run_vector(venv, steps: int, seed: int = 0) -> float:
+    """Sub-env steps/s of ``steps`` batched uniform random steps (after a quarter as many to warm up)."""
+    return vector_stepper(venv, max(steps // 4, 5), seed)(steps)
+
+
 def paired(run, steps: int, rounds: int, bare_steps: int) -> tuple[float, float, float]:
     """(median steps/s, median bare-loop steps/s, median of their ratios) over ``rounds`` rounds of a bare loop
     of ``bare_steps`` then ``steps`` of ``run``: each ratio compares two runs a second apart, so a host whose
@@ -142,19 +138,6 @@ def run_cartpole(n: int) -> float:
         if term or trunc:
             env.reset()
     return n / (time.perf_counter() - t)
-
-
-def run_vector(venv, steps: int, seed: int = 0) -> float:
-    """Sub-env steps/s of ``steps`` batched uniform random steps (after as many to warm up)."""
-    n = venv.num_envs
-    rng = np.random.default_rng(seed)
-    venv.reset(seed=seed)
-    for _ in range(max(steps // 4, 5)):
-        venv.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
-    t = time.perf_counter()
-    for _ in range(steps):
-        venv.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
-    return steps * n / (time.perf_counter() - t)
 
 
 def peak_rss_mb() -> float:

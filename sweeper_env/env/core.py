@@ -146,6 +146,7 @@ class SweeperCore:
         self.mover_states: list = [None] * self.n
         #: each robot's lidar ranges before its last step (the ``lidar_rate`` part's reference)
         self.ranges_before: np.ndarray | None = None
+        self._info_layout = info_layout(config)
 
     def _name_rows(self) -> None:
         f, i = self.state_f, self.state_i
@@ -215,7 +216,7 @@ class SweeperCore:
         """The info of every robot (or of ``robots``) as arrays, by :func:`info_keys`: the step's figures
         (``s``), or a reset's (``s`` None); an episode's end overwrites the summary keys (:meth:`summary`)."""
         (fkeys, floats), (bkeys, flags), (ikeys, ints), points, cause = self._info_parts(s, robots)
-        out = dict.fromkeys(self._info_order())
+        out = dict.fromkeys(self._info_layout[0])
         out.update(zip(fkeys, floats))
         out.update(zip(bkeys, flags))
         out.update(zip(ikeys, ints))
@@ -227,7 +228,7 @@ class SweeperCore:
         """Robot ``i``'s info (:meth:`infos`) as Python values (arrays for points), each kind of number
         converted in one ``tolist``: what the single env returns."""
         (fkeys, floats), (bkeys, flags), (ikeys, ints), points, cause = self._info_parts(s, slice(i, i + 1))
-        out = dict.fromkeys(self._info_order())
+        out = dict.fromkeys(self._info_layout[0])
         out.update(zip(fkeys, floats[:, 0].tolist()))
         out.update(zip(bkeys, flags[:, 0].tolist()))
         out.update(zip(ikeys, ints[:, 0].tolist()))
@@ -236,21 +237,13 @@ class SweeperCore:
         out["cause"] = cause[0]
         return out
 
-    def _info_order(self) -> tuple[str, ...]:
-        """The info's keys in order: :func:`info_keys`, then ``penalty`` in the goal layout, then the movers'."""
-        order = self.__dict__.get("_order")
-        if order is None:
-            order = self._order = (info_keys() + (("penalty",) if self.config.obs_mode == "goal" else ())
-                                   + (MOVER_INFO_KEYS if self.config.has_movers else ()))
-        return order
-
     def _info_parts(self, s: Step | None, robots) -> tuple:
         """The info's figures of ``robots`` (None: all; indices, or a slice) by kind, one row per key: ((float
         keys, (K, n) floats), (flag keys, flags), (int keys, ints), {point key: (n, 2)}, causes (n,) as objects).
         The keys that read the state are one gather; a reset's step figures are one constant column."""
         rows = slice(None) if robots is None else robots if isinstance(robots, slice) else np.asarray(robots, int)
         n = len(self._index[rows])
-        fkeys, state_rows, step_at, episode_at, none_at = self._info_layout()
+        _, fkeys, state_rows, step_at, episode_at, none_at = self._info_layout
         floats = np.empty((len(fkeys), n))
         floats[:len(state_rows)] = self.state_f[state_rows][:, rows]
         if s is not None:
@@ -273,23 +266,6 @@ class SweeperCore:
         points = {"start": self.start_xy[rows].copy(), "goal": self.goal_xy[rows].copy()}
         return ((fkeys, floats), (("speed_limited", "is_success"), flags), (("stage", "scene_seed"), ints), points,
                 np.array([Cause.NONE] * n, dtype=object))
-
-    def _info_layout(self) -> tuple:
-        """(the float keys in their table's order, the state rows the first ones read, where the step's figures,
-        the episode's and the not-yet figures start), built once."""
-        layout = self.__dict__.get("_layout")
-        if layout is None:
-            state = [("elapsed_time", ks.TIME), ("distance", ks.DISTANCE), ("clearance", ks.HERE), ("path_length", ks.DISTANCE),
-                     ("path_time", ks.TIME), ("min_clearance", ks.MIN_CLEARANCE), ("total_cost", ks.COST)]
-            if self.config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
-                state.append(("penalty", ks.PENALTY))
-            step = ["speed", "speed_limit", "cost"] + [f"reward_{t.name}" for t in REWARD_TERMS]
-            none = ["optimal_length", "optimal_time", "length_ratio", "time_ratio"]
-            none += list(MOVER_INFO_KEYS) if self.config.has_movers else []
-            keys = [k for k, _ in state] + step + ["start_heading", "start_distance"] + none
-            layout = self._layout = (keys, [r for _, r in state], len(state), len(state) + len(step),
-                                     len(state) + len(step) + 2)
-        return layout
 
     def summary(self, i: int, cause: Cause) -> dict:
         """The end-of-episode figures of robot ``i`` (judged against the optimum where it succeeded)."""
@@ -398,6 +374,22 @@ class SweeperCore:
         if self._corners is None:
             self._corners = self.rows.gather(self.x, self.y, self.stage, self.next_target(), True, self.compiled)[1]
         return self._corners
+
+
+def info_layout(config: EnvConfig) -> tuple:
+    """How a configuration's infos are laid out: (every key in order: :func:`info_keys`, then ``penalty`` in
+    the goal layout, then the movers'; the float keys in their table's order; the state rows the first of
+    them read; where the step's figures, the episode's and the not-yet figures start in that table)."""
+    order = (info_keys() + (("penalty",) if config.obs_mode == "goal" else ())
+             + (MOVER_INFO_KEYS if config.has_movers else ()))
+    state = [("elapsed_time", ks.TIME), ("distance", ks.DISTANCE), ("clearance", ks.HERE), ("path_length", ks.DISTANCE),
+             ("path_time", ks.TIME), ("min_clearance", ks.MIN_CLEARANCE), ("total_cost", ks.COST)]
+    if config.obs_mode == "goal":  # what HER's compute_reward needs of a step's info
+        state.append(("penalty", ks.PENALTY))
+    step = ["speed", "speed_limit", "cost"] + [f"reward_{t.name}" for t in REWARD_TERMS]
+    none = ["optimal_length", "optimal_time", "length_ratio", "time_ratio"] + list(MOVER_INFO_KEYS if config.has_movers else ())
+    floats = [k for k, _ in state] + step + ["start_heading", "start_distance"] + none
+    return (order, floats, [r for _, r in state], len(state), len(state) + len(step), len(state) + len(step) + 2)
 
 
 def mover_summary(summary: dict, episode: Episode, config: EnvConfig) -> dict:

@@ -175,15 +175,17 @@ class PotentialRows:
             return values, first_corner_batch(self.values, self.picks, rows, x, y, self.dep, self._leg.__getitem__, targets)
         from sweeper_env.kernels import step as ks
 
-        n = len(rows)
+        n, dep = len(rows), self.dep
         values, missing = np.empty(n), np.empty(n, np.bool_)
         out_c = np.empty((n, 2)) if corners else _NO_CORNERS[0]
-        picks, table = (self.picks, self.dep.corner) if corners else (_NO_PICKS, _NO_CORNERS)
-        args = (self.values, picks, self.dep.slot, table, corners, rows, rest, x, y, self.dep.origin[0], self.dep.origin[1],
-                self.dep.spacing, self.dep.shape[0], self.dep.shape[1], targets, values, out_c, missing)
-        if ks.gather(*args):
-            i, j = cells(self.dep, x[missing], y[missing])
+
+        def gather() -> int:  # reads dep.corner anew: filling cells may grow the departure tables
+            picks, table = (self.picks, dep.corner) if corners else (_NO_PICKS, _NO_CORNERS)
+            return ks.gather(self.values, picks, dep.slot, table, corners, rows, rest, x, y, dep.origin[0], dep.origin[1],
+                             dep.spacing, dep.shape[0], dep.shape[1], targets, values, out_c, missing)
+
+        if gather():
+            i, j = cells(dep, x[missing], y[missing])
             fill_cells(self.values, rows[missing], i, j, self._leg.__getitem__, self.picks)
-            args = args[:3] + ((self.dep.corner if corners else _NO_CORNERS),) + args[4:]  # the table may have grown
-            ks.gather(*args)
+            gather()
         return values, out_c if corners else None

@@ -243,57 +243,42 @@ def _with_masks(values: dict, rows, n: int) -> dict:
     them (zeros, or None for objects). The masks are rows of one array (each its own entries)."""
     rows = np.asarray(rows, int)
     every = len(rows) == n
-    if every:  # every sub-env's entry: the arrays as they are, beside all-True masks (a step's info)
-        plan = _FULL_PLANS.get(keys := tuple(values))
-        if plan is None:
-            plan = _FULL_PLANS[keys] = _full_plan(values)
-        if plan and all(len(values[key]) == n for key in plan[1]):
-            out = dict.fromkeys(plan[0])
-            out.update(values)
-            out.update(zip(plan[2], np.ones((len(plan[2]), n), bool)))
-            return out
-    out: dict = {}
-    masked = []
-    for key, value in values.items():
-        if key[:1] == "_":
-            out[key] = value
-            continue
-        if isinstance(value, dict):
-            out[key] = _with_masks(value, rows, n)
-        elif every and len(value) == n:
-            out[key] = value
-        else:
-            full = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
-            full[rows] = value
-            out[key] = full
-        name = _MASK_NAMES.get(key) or _MASK_NAMES.setdefault(key, f"_{key}")
-        if name not in values:
-            out[name] = None  # its place, filled below
-            masked.append(name)
-    masks = np.zeros((len(masked), n), bool)
-    masks[:, rows] = True
-    out.update(zip(masked, masks))
+    order, arrays, masks, flat = _mask_plan(values)
+    out = dict.fromkeys(order)
+    if flat and every and all(len(values[key]) == n for key in arrays):
+        out.update(values)  # every sub-env's entry (a step's info): the arrays as they are
+    else:
+        for key, value in values.items():
+            if isinstance(value, dict) and key[:1] != "_":
+                out[key] = _with_masks(value, rows, n)
+            elif key[:1] == "_" or (every and len(value) == n):
+                out[key] = value
+            else:
+                full = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
+                full[rows] = value
+                out[key] = full
+    table = np.zeros((len(masks), n), bool)
+    table[:, rows] = True
+    out.update(zip(masks, table))
     return out
 
 
-#: "_key" by key (the same few dozen keys at every step).
-_MASK_NAMES: dict[str, str] = {}
-#: _with_masks's plans for infos of every sub-env, by their keys: (the output's keys in order, the keys of
-#: arrays, the masks to add), or () where an entry is a nested dict (the general path serves those).
-_FULL_PLANS: dict[tuple, tuple] = {}
+#: _with_masks's plans by the infos' keys (the same few at every step): (the output's keys in order, each key
+#: followed by its mask; the keys of entries; the masks to add; whether no entry is a nested dict).
+_MASK_PLANS: dict[tuple, tuple] = {}
 
 
-def _full_plan(values: dict) -> tuple:
-    if any(isinstance(value, dict) for value in values.values()):
-        return ()
-    order, arrays, masks = [], [], []
-    for key in values:
-        order.append(key)
-        if key[:1] == "_":
-            continue
-        arrays.append(key)
-        name = _MASK_NAMES.get(key) or _MASK_NAMES.setdefault(key, f"_{key}")
-        if name not in values:
-            order.append(name)
-            masks.append(name)
-    return order, arrays, masks
+def _mask_plan(values: dict) -> tuple:
+    plan = _MASK_PLANS.get(keys := tuple(values))
+    if plan is None:
+        order, arrays, masks = [], [], []
+        for key in values:
+            order.append(key)
+            if key[:1] == "_":
+                continue
+            arrays.append(key)
+            if f"_{key}" not in values:
+                order.append(f"_{key}")
+                masks.append(f"_{key}")
+        plan = _MASK_PLANS[keys] = (order, arrays, masks, not any(isinstance(v, dict) for v in values.values()))
+    return plan

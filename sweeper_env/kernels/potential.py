@@ -110,7 +110,7 @@ def _last_legs(goals, cx, cy, cr, cdir, group_start, group_end, sorted_key, nkey
             d1, r1 = cdir[j], cr[j]
             dx, dy = gx - cx[j], gy - cy[j]
             dist = math.hypot(dx, dy)
-            k = 1.0 * 0.0 - d1 * r1
+            k = 0.0 - d1 * r1  # d2 r2 - d1 r1 with the goal's d2 = 1, r2 = 0 (so a zero stays +0.0)
             safe = dist if dist > 0 else 1.0
             a = k / safe
             good = abs(a) <= 1.0 + 1e-12 and dist > 0

@@ -76,14 +76,23 @@ class Planner:
                 raise ValueError(f"waypoints {i} and {i + 1} coincide at ({a[0]:g}, {a[1]:g}); drop one")
         return pts
 
-    def shortest(self, start, goal, heading_rad: float | None = None) -> Path:
-        """Shortest legal path from ``start`` to ``goal``; tangent to ``heading_rad`` at the start if given."""
+    def _ends(self, start, goal, heading_rad) -> tuple[np.ndarray, np.ndarray, float | None]:
+        """(start, goal, heading) of a query, checked in this order: legal points (a SceneError), a heading or
+        None, and a PlanningError where start and goal coincide."""
         s, g = self._point(start, "start"), self._point(goal, "goal")
         heading_rad = _heading(heading_rad)
         if np.hypot(*(g - s)) < 1e-9:
             raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
+        return s, g, heading_rad
+
+    def _terminals(self, s: np.ndarray, g: np.ndarray, heading_rad: float | None) -> tuple[list, list]:
         first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
-        length, path = self.graph.shortest(first, point_terminal(g))
+        return first, point_terminal(g)
+
+    def shortest(self, start, goal, heading_rad: float | None = None) -> Path:
+        """Shortest legal path from ``start`` to ``goal``; tangent to ``heading_rad`` at the start if given."""
+        s, g, heading_rad = self._ends(start, goal, heading_rad)
+        length, path = self.graph.shortest(*self._terminals(s, g, heading_rad))
         if path is None:
             raise PlanningError(self._no_path(s, g, heading_rad))
         return path
@@ -91,12 +100,12 @@ class Planner:
     def reachable(self, start, goal, heading_rad: float | None = None) -> bool:
         """Whether :meth:`shortest` finds a path (it raises PlanningError exactly where this is False), without
         building the path."""
-        s, g = self._point(start, "start"), self._point(goal, "goal")
-        heading_rad = _heading(heading_rad)
-        if np.hypot(*(g - s)) < 1e-9:
+        try:
+            s, g, heading_rad = self._ends(start, goal, heading_rad)
+        except PlanningError:
             return False
-        first = point_terminal(s) if heading_rad is None else pose_terminal(s, heading_rad, self.scene.min_turn_radius)
-        return bool(np.isfinite(self.graph.shortest_many([first], [point_terminal(g)])[0][0, 0]))
+        first, last = self._terminals(s, g, heading_rad)
+        return bool(np.isfinite(self.graph.shortest_many([first], [last])[0][0, 0]))
 
     def _no_path(self, s, g, heading_rad) -> str:
         where = f"from ({s[0]:g}, {s[1]:g}) to ({g[0]:g}, {g[1]:g})"
@@ -126,10 +135,8 @@ class Planner:
         Every turn becomes a chain of ``arcs_per_turn`` tangent arcs (1 for single arcs). Routes other than
         the shortest are tried while they could still be faster.
         """
-        s, g = self._point(start, "start"), self._point(goal, "goal")
-        heading_rad, arcs_per_turn = _heading(heading_rad), _arcs(arcs_per_turn)
-        if np.hypot(*(g - s)) < 1e-9:
-            raise PlanningError(f"start and goal coincide at {tuple(s)}; there is no path to plan")
+        s, g, heading_rad = self._ends(start, goal, heading_rad)
+        arcs_per_turn = _arcs(arcs_per_turn)
         with one_blas_thread():
             path = fastest_path(self.graph, s, g, heading_rad, arcs_per_turn)
         if path is None:
