@@ -114,6 +114,13 @@ class World:
             d = float(geometry.min_clearance_arcs(self.geometry, piece.center, piece.radius, piece.start_angle, piece.sweep, c)[0])
         return d if d < c else math.inf
 
+    def segment_clearances(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """:meth:`motion_clearance` of N straight motions a -> b (M, 2) at once: the same figures."""
+        c = self.scene.clearance + self.near
+        out = geometry.min_clearance_segments(self.geometry, a, b, c)
+        out[out >= c] = math.inf
+        return out
+
     def motion_clearances(self, start: np.ndarray, heading: np.ndarray, curvature: np.ndarray, length: np.ndarray) -> np.ndarray:
         """:meth:`motion_clearance` of N constant-curvature motions at once (inf where ``length`` is 0)."""
         c = self.scene.clearance + self.near

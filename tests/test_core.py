@@ -163,3 +163,36 @@ def test_cause_codes_name_every_ending_and_the_loops_use_the_same():
         Cause.of("crash")
     for name in ("GOES_ON", "GOAL", "COLLISION", "ROLLOVER", "OUT_OF_BOUNDS", "TIME_LIMIT"):
         assert getattr(ks, f"C_{name}") == getattr(core, name), name
+
+
+@pytest.mark.parametrize("kwargs, options", [
+    ({"task": "random"}, {}),
+    ({"task": "random", "start_heading": [1.56, 1.58]}, {}),  # facing up: starts under the top wall are drawn again
+    ({"task": "random"}, {"start": (400.0, 60.0)}),
+    ({"task": "random", "start_heading": "random"}, {"goal": (700.0, 640.0)}),
+    ({"task": "O-A-B-C-O", "start_heading": "random"}, {}),
+    ({"task": "moving"}, {}),
+], ids=["random", "interval", "given-start", "given-goal", "tour", "movers"])
+def test_a_batch_of_draws_is_the_draws_one_by_one(kwargs, options):
+    """The vector env's batched draw (one legality query for every sub-env still drawing) gives each generator
+    the episode a draw of its own gives it, and leaves each generator in the same state."""
+    sampler = SweeperEnv(**kwargs).unwrapped.core.sampler
+    seeds = range(48)
+    batch_rngs = [np.random.default_rng(s) for s in seeds]
+    batch = sampler.draw_many(batch_rngs, options)
+    for s, rng_after, drawn in zip(seeds, batch_rngs, batch):
+        rng = np.random.default_rng(s)
+        alone = sampler.draw(rng, options)
+        assert len(drawn[0]) == len(alone[0]) and all(np.array_equal(a, b) for a, b in zip(drawn[0], alone[0]))
+        assert drawn[1:] == alone[1:] and repr(drawn.movers) == repr(alone.movers)  # reprs: floats to the last bit
+        assert rng_after.random() == rng.random()
+
+
+def test_the_samplers_uniform_is_numpys_to_the_last_bit():
+    from sweeper_env.env.sampler import uniform
+
+    a, b = np.random.default_rng(9), np.random.default_rng(9)
+    lo, hi = np.array([-3.7, 12.1]), np.array([911.3, 640.9])
+    for _ in range(2000):
+        assert np.array_equal(uniform(a, lo, hi - lo, (8, 2)), b.uniform(lo, hi, (8, 2)))
+        assert uniform(a, 0.5, 1.5 - 0.5) == float(b.uniform(0.5, 1.5))

@@ -50,3 +50,38 @@ def test_lidar_and_point_clearance_equal_numpy(numpy_only):
     fast = world.lidars(p[:, 0], p[:, 1], h, 32, 200.0, 2 * math.pi, here >= 0)
     slow = numpy_only(world.lidars, p[:, 0], p[:, 1], h, 32, 200.0, 2 * math.pi, here >= 0)
     assert np.allclose(fast, slow, rtol=0, atol=1e-9)
+
+
+def test_segment_clear_answers_as_the_exact_clearance_does():
+    """The early-stopping check of one segment against a clearance equals ``exact clearance >= limit``, also for
+    segments tangent to a margin (exactly at the clearance, as a route's legs are) and on a scene with discs."""
+    from sweeper_env.planner import planner_for
+    from sweeper_env.scene import scene_distribution
+
+    for scene in (default_scene(), scene_distribution("random-dense").draw(7)):
+        graph = planner_for(scene).graph
+        rng = np.random.default_rng(2)
+        a = rng.uniform(0, 800, (4000, 2))
+        b = a + rng.uniform(-500, 500, (4000, 2))
+        # tangents from random points onto clearance circles: their distance to that corner is the clearance
+        c = rng.integers(0, len(graph.radii), 2000)
+        _, t, _, ok = geometry.bitangents(a[:2000], 0.0, 1.0, graph.centers[c], graph.radii[c], 1.0)
+        a, b = np.vstack([a, a[:2000][ok]]), np.vstack([b, t[ok]])
+        limit = scene.clearance - 1e-9
+        exact = geometry.min_clearance_segments(scene, a, b, scene.clearance) >= limit
+        arrays = geometry.kernel_arrays(scene)
+        quick = np.array([kernels.segment_clear(*p, *q, scene.clearance, limit, *arrays) for p, q in zip(a, b)])
+        assert np.array_equal(quick, exact)
+        assert 0.1 * len(a) < exact.sum() < 0.9 * len(a)
+
+
+def test_straight_motions_at_once_equal_one_by_one():
+    from sweeper_env.pieces import Line
+
+    world = World(default_scene())
+    rng = np.random.default_rng(4)
+    a = rng.uniform(0, 800, (500, 2))
+    b = a + rng.uniform(-15, 15, (500, 2))
+    one = np.array([world.motion_clearance(Line(p, q)) for p, q in zip(a, b)])
+    assert np.array_equal(world.segment_clearances(a, b), one)
+    assert np.isfinite(one).sum() > 20 and np.isinf(one).sum() > 20

@@ -149,3 +149,44 @@ def test_route_corners_are_legal_tangent_points_or_the_goal(scene, dense):
                 assert np.hypot(*(c - p)) <= v + 1e-9  # the first leg is part of the route
                 seen["circle"] += 1
     assert seen["goal"] > 5 and seen["circle"] > 5
+
+
+def _cut_poses(scene, n, seed):
+    """Poses beside margins and walls, facing every way, with a legal goal each: where the heading draw asks
+    the planner whether a path leaves (one or both turning circles cut)."""
+    rng = np.random.default_rng(seed)
+    goals = random_goals(scene, 20, seed + 1)
+    out = []
+    while len(out) < n:
+        p = rng.uniform(scene.bounds[:2], scene.bounds[2:])
+        c = scene.clearance_at(p[None])[0]
+        near_wall = min(p - scene.bounds[:2]).min() < 12 or min(scene.bounds[2:] - p) < 12
+        if c >= scene.clearance and (c < scene.clearance + 15 or near_wall):
+            out.append((p, goals[len(out) % len(goals)], float(rng.uniform(-np.pi, np.pi))))
+    return out
+
+
+@pytest.mark.parametrize("dense", [False, True], ids=["cumcm", "dense-scene"])
+def test_a_sure_path_from_a_pose_is_one_the_full_query_finds(scene, dense):
+    """``reaches_from`` (the heading draw's quick answer) says True only where the planner's full query from
+    the pose finds a path; it finds most of them, and its compiled loop answers as its numpy passes do."""
+    from sweeper_env import kernels
+    from sweeper_env.planner import planner_for
+    from sweeper_env.planner.graph import pose_terminal
+    from sweeper_env.planner.potential import _last_legs, reaches_from
+
+    dep = _departures_of(dense, scene)
+    sc, planner = dep.scene, planner_for(dep.scene)
+    found = sure = 0
+    for p, goal, h in _cut_poses(sc, 300 if dense else 600, seed=31):
+        to_goal = _last_legs(dep, goal[None])[0][0]
+        circles = pose_terminal(p, h, sc.min_turn_radius)
+        quick = reaches_from(dep, to_goal, circles, compiled=False)
+        if kernels.AVAILABLE:
+            assert reaches_from(dep, to_goal, circles, compiled=True) == quick, (p, goal, h)
+        full = planner.reachable(p, goal, h)
+        assert full or not quick, (p, goal, h)
+        assert planner.reachable(p, goal, h, dep) == full
+        found += full
+        sure += quick
+    assert sure >= 0.8 * found and found > 100

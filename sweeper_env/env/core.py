@@ -180,28 +180,32 @@ class SweeperCore:
         if self.config.optimal_time == "fastest":
             for ep in episodes:  # the yardstick, computed beside the episode (sweeper_env.env.yardstick)
                 ep.prefetch()
-        here = self.world.clearances(np.array([ep.start for ep in episodes]).reshape(-1, 2))
-        for i, ep, h in zip(robots, episodes, here):
-            self._place(i, ep, float(h))
+        self._place(robots, episodes)
         return episodes
 
-    def _place(self, i: int, ep: Episode, here: float) -> None:
-        self.episodes[i] = ep
-        self.x[i], self.y[i], self.heading[i] = float(ep.start[0]), float(ep.start[1]), ep.heading
-        self.speed[i] = self.curvature[i] = self.time[i] = self.distance[i] = self.cost[i] = 0.0
-        self.stage[i] = self.steps[i] = 0
-        self.targets[i] = np.asarray(ep.targets)
-        self.time_limit[i], self.penalty[i] = ep.time_limit, ep.penalty
-        self.start_xy[i], self.goal_xy[i] = ep.start, ep.goal
-        self.start_heading[i], self.start_distance[i] = ep.heading, ep.start_distance
-        self.rows.hold(i, ep.distance_to_go)
+    def _place(self, robots: list[int], episodes: list[Episode]) -> None:
+        """Put ``robots`` at their episodes' starts, standing, with nothing done yet (one assignment a field)."""
+        at = np.asarray(robots, int)
+        starts = np.array([ep.start for ep in episodes], float).reshape(-1, 2)
+        here = self.world.clearances(starts)
+        for i, ep in zip(robots, episodes):
+            self.episodes[i] = ep
+            self.rows.hold(i, ep.distance_to_go)
+        self.x[at], self.y[at] = starts[:, 0], starts[:, 1]
+        self.heading[at] = self.start_heading[at] = [ep.heading for ep in episodes]
+        for row in (self.speed, self.curvature, self.time, self.distance, self.cost, self.stage, self.steps):
+            row[at] = 0
+        self.targets[at] = [ep.targets for ep in episodes]
+        self.time_limit[at], self.penalty[at] = [ep.time_limit for ep in episodes], [ep.penalty for ep in episodes]
+        self.start_xy[at], self.goal_xy[at] = starts, [ep.goal for ep in episodes]
+        self.start_distance[at] = self.potential[at] = [ep.start_distance for ep in episodes]
         if self.config.has_movers:
-            self.mover_states[i] = state = moving.MoverState(ep.movers)
-            here = min(here, state.clearance(float(ep.start[0]), float(ep.start[1])))
-            if self.ranges_before is not None:
-                self.ranges_before[i] = np.nan  # no step yet: the rate is 0 (see lidar_rates)
-        self.here[i] = self.min_clearance[i] = here
-        self.potential[i] = ep.start_distance
+            for k, (i, ep) in enumerate(zip(robots, episodes)):
+                self.mover_states[i] = state = moving.MoverState(ep.movers)
+                here[k] = min(here[k], state.clearance(float(ep.start[0]), float(ep.start[1])))
+                if self.ranges_before is not None:
+                    self.ranges_before[i] = np.nan  # no step yet: the rate is 0 (see lidar_rates)
+        self.here[at] = self.min_clearance[at] = here
 
     def robot_state(self, i: int) -> RobotState:
         """Robot ``i``'s state as a value (a snapshot: changing it changes nothing)."""

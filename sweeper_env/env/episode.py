@@ -70,11 +70,10 @@ class Episode:
         this process has it already: by the episode's end it is ready, or nearly."""
         if "optimum" in self._lazy or "prefetch" in self._lazy:
             return
-        points, heading = list(self.points), self.optimum_heading
-        if not optimum.known(self.scene, points, heading):
+        pts, h = optimum.rounded(self.points, self.optimum_heading)
+        if not optimum.known(self.scene, pts, h, is_rounded=True):
             from sweeper_env.env.yardstick import Prefetch
 
-            pts, h = optimum.rounded(points, heading)
             self._lazy["prefetch"] = Prefetch(self.scene, pts, h)
 
     def withdraw(self) -> None:

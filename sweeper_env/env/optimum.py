@@ -87,7 +87,9 @@ def _cache_dir() -> FilePath | None:
 
 
 def rounded(points, heading):
-    return tuple(tuple(round(float(c), 9) for c in p) for p in points), None if heading is None else round(float(heading), 12)
+    """A query's key: its points to 1e-9 and its heading to 1e-12 (Python's correctly rounded ``round``)."""
+    return (tuple(tuple(round(c, 9) for c in np.asarray(p, float).tolist()) for p in points),
+            None if heading is None else round(float(heading), 12))
 
 
 def _secret(folder: FilePath) -> bytes:
@@ -236,9 +238,10 @@ def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
 _fastest_cached.cache_clear = _memory.clear  # as functools' caches have it (tests start from an empty one)
 
 
-def known(scene: Scene, points, heading: float | None) -> bool:
-    """Whether this process already holds the fastest path of the query (no optimisation to wait for)."""
-    return (scene, *rounded(points, heading)) in _memory
+def known(scene: Scene, points, heading: float | None, is_rounded: bool = False) -> bool:
+    """Whether this process already holds the fastest path of the query (no optimisation to wait for);
+    ``is_rounded``: ``points`` and ``heading`` are :func:`rounded`'s already."""
+    return (scene, *((points, heading) if is_rounded else rounded(points, heading))) in _memory
 
 
 def _fastest_computed(scene: Scene, points: tuple, heading: float | None) -> dict:

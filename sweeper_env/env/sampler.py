@@ -18,7 +18,6 @@ import numpy as np
 from sweeper_env.env import optimum
 from sweeper_env.env.config import MIN_RANDOM_SEPARATION, EnvConfig, heading_interval, require_number
 from sweeper_env.env.episode import Episode
-from sweeper_env.pieces import Line
 from sweeper_env.planner import PlanningError, planner_for
 from sweeper_env.planner.potential import GoalPotential, TourPotential
 from sweeper_env.scene import HELD_OUT_SEED, Scene, SceneError, load_scene
@@ -63,36 +62,49 @@ class EpisodeSampler:
 
     def draw(self, rng: np.random.Generator, options: dict[str, Any] | None = None) -> Drawn:
         """The next episode's points and start heading, drawn with ``rng``: (points, heading, source)."""
+        return self.draw_many([rng], options)[0]
+
+    def draw_many(self, rngs: list[np.random.Generator], options: dict[str, Any] | None = None) -> list[Drawn]:
+        """The next episodes of as many sub-envs, each drawn with its own generator (so exactly what
+        :meth:`draw` gives with it), their legality checks batched: a vector env's reset."""
         options = dict(options or {})
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; use {', '.join(map(repr, RESET_OPTIONS))}")
-        points = list(self.task_points) if self.task_points is not None else None
         start = self.scene.check_point(options["start"], "start") if "start" in options else None
         goal = self.scene.check_point(options["goal"], "goal") if "goal" in options else None
-        if points is None:
-            points = self._random_points(rng, start, goal)
+        if self.task_points is None:
+            all_points = self._random_points(rngs, start, goal)
         else:
+            points = list(self.task_points)
             points[0] = points[0] if start is None else start
             points[-1] = points[-1] if goal is None else goal
-        if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
-            raise ValueError(f"start and goal coincide at {tuple(points[0])}")
+            all_points = [list(points) for _ in rngs]
+        for points in all_points:
+            if np.hypot(*(points[-1] - points[0])) < 1e-9 and len(points) == 2:
+                raise ValueError(f"start and goal coincide at {tuple(points[0])}")
         heading = options.get("heading", self.config.start_heading)
         if isinstance(heading, (tuple, list)):  # an interval, the env's own or a reset option's
-            heading, source = self._heading_within(rng, points, heading_interval(heading),
-                                                   redraw_start=self.task.random and start is None, goal=goal), "random"
+            headings = self._headings_within(rngs, all_points, heading_interval(heading),
+                                             redraw_start=self.task.random and start is None, goal=goal)
+            sources = ["random"] * len(rngs)
         elif heading == "random":
-            heading, source = self._random_heading(rng, points[0], points[1]), "random"
+            headings = self._random_headings(rngs, all_points, raise_if_none=True)
+            sources = ["random"] * len(rngs)
         elif heading is None:
-            heading, source = float(optimum.fastest(self.scene, points, None)["start_heading"]), "optimum"
+            headings = [float(optimum.fastest(self.scene, points, None)["start_heading"]) for points in all_points]
+            sources = ["optimum"] * len(rngs)
         else:
             require_number("reset option 'heading'", heading, what="a heading in radians or 'random'")
-            heading, source = math.remainder(float(heading), 2 * math.pi), "given"
-            try:  # a heading someone chose must have a path; drawn ones are checked cheaply (see below)
-                optimum.shortest(self.scene, points, heading)
-            except PlanningError as exc:
-                raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
-        return Drawn(points, heading, source, self._movers(rng, points, options.get("movers")))
+            heading = math.remainder(float(heading), 2 * math.pi)
+            for points in all_points:
+                try:  # a heading someone chose must have a path; drawn ones are checked cheaply (see below)
+                    optimum.shortest(self.scene, points, heading)
+                except PlanningError as exc:
+                    raise PlanningError(f"reset: start heading {heading:g} rad has no legal path ({exc})") from None
+            headings, sources = [heading] * len(rngs), ["given"] * len(rngs)
+        return [Drawn(points, h, source, self._movers(rng, points, options.get("movers")))
+                for rng, points, h, source in zip(rngs, all_points, headings, sources)]
 
     def _movers(self, rng: np.random.Generator, points: list, given) -> tuple:
         """The episode's movers: the reset option's specs, the config's, or K drawn with ``rng`` (after the points
@@ -135,69 +147,121 @@ class EpisodeSampler:
     def new_potential(self, points: list[np.ndarray], legs: list[GoalPotential] | None = None) -> TourPotential:
         """A potential of its own for drawn (or moved) points: a few tenths of a millisecond to build (its
         targets' ``legs`` may come prebuilt, many at once); the grid behind it is the scene's, shared."""
-        return TourPotential(self.departures, points, _leg_lengths(self.scene, _point_key(points)), legs)
+        later = _leg_lengths(self.scene, _point_key(points)) if len(points) > 2 else []  # a single leg has none
+        return TourPotential(self.departures, points, later, legs)
 
-    def _random_points(self, rng, start, goal) -> list[np.ndarray]:
-        """The random task's start and goal: those given, the others drawn uniformly among legal points,
-        at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are)."""
+    def _random_points(self, rngs: list, start, goal) -> list[list[np.ndarray]]:
+        """The random task's start and goal for each generator: those given, the others drawn uniformly among
+        legal points, at least MIN_RANDOM_SEPARATION apart (two given points are taken as they are).
+
+        Candidates come a block at a time per generator, taken in order; one clearance query serves the
+        blocks of every generator still drawing."""
         if start is not None and goal is not None:
-            return [start, goal]
+            return [[start, goal] for _ in rngs]
         limit = self.config.clearance_limit
-        lo, hi = self.scene.bounds[:2], self.scene.bounds[2:]
+        lo = np.array(self.scene.bounds[:2], float)
+        span = np.array(self.scene.bounds[2:], float) - lo
+        n = len(rngs)
+        out: list = [None] * n
+        # the point each draw's next candidates keep their distance from: the given one, or the start drawn
+        ref = np.zeros((n, 2)) if start is None and goal is None else np.tile(start if goal is None else goal, (n, 1))
+        has_ref = np.full(n, start is not None or goal is not None)
+        pending = np.arange(n)
         for _ in range(MAX_DRAWS // DRAW_BLOCK):
-            # candidates come a block at a time: one clearance query for the block, taken in order
-            block = rng.uniform(lo, hi, (DRAW_BLOCK, 2))
-            for p in block[self.scene.clearance_at(block) >= limit]:
-                if start is None and goal is None:
-                    start = p  # the first legal point is the start; the goal is drawn next
-                elif np.hypot(*(p - (start if goal is None else goal))) >= MIN_RANDOM_SEPARATION:
-                    return [start, p] if goal is None else [p, goal]
+            if not len(pending):
+                return out
+            blocks = np.stack([uniform(rngs[k], lo, span, (DRAW_BLOCK, 2)) for k in pending])
+            legal = (self.scene.clearance_at(blocks.reshape(-1, 2)) >= limit).reshape(len(pending), DRAW_BLOCK)
+            after = np.full(legal.shape, -1)  # a candidate counts after this index in its block
+            new = ~has_ref[pending] & legal.any(axis=1)  # the first legal point is the start
+            rows = np.flatnonzero(new)
+            first = legal[rows].argmax(axis=1)
+            ref[pending[rows]], after[rows] = blocks[rows, first], first[:, None]
+            has_ref[pending[rows]] = True
+            r = ref[pending]
+            far = np.hypot(blocks[..., 0] - r[:, None, 0], blocks[..., 1] - r[:, None, 1]) >= MIN_RANDOM_SEPARATION
+            ok = legal & far & has_ref[pending][:, None] & (np.arange(DRAW_BLOCK)[None] > after)
+            done = ok.any(axis=1)
+            for row in np.flatnonzero(done):
+                k, p = pending[row], blocks[row, ok[row].argmax()]
+                out[k] = [ref[k].copy(), p] if goal is None else [p, goal]
+            pending = pending[~done]
+        if not len(pending):
+            return out
         raise SceneError(f"random task: no legal start and goal at least {MIN_RANDOM_SEPARATION:g} apart in "
                          f"{MAX_DRAWS} draws; does the scene leave room beyond the clearance {limit:g}?")
 
-    def _heading_within(self, rng, points: list, interval: tuple[float, float], redraw_start: bool, goal) -> float:
-        """A random heading in ``interval`` from ``points[0]``; where a drawn start has none (an obstacle ahead
-        across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
-        tries = DRAW_BLOCK if redraw_start else 1
-        for attempt in range(tries):
-            try:
-                return self._random_heading(rng, points[0], points[1], interval)
-            except SceneError:
-                if attempt == tries - 1:
-                    raise
-                points[:] = self._random_points(rng, None, goal)
+    def _headings_within(self, rngs: list, all_points: list, interval: tuple[float, float], redraw_start: bool,
+                         goal) -> list[float]:
+        """A random heading in ``interval`` from each ``points[0]``; where a drawn start has none (an obstacle
+        ahead across the whole interval), the start is drawn again (``points`` is updated), a few times at most."""
+        headings = self._random_headings(rngs, all_points, interval, raise_if_none=not redraw_start)
+        for attempt in range(1, DRAW_BLOCK):
+            again = [k for k, h in enumerate(headings) if h is None]
+            if not again:
+                break
+            for k, points in zip(again, self._random_points([rngs[k] for k in again], None, goal)):
+                all_points[k][:] = points
+            last = attempt == DRAW_BLOCK - 1
+            for k, h in zip(again, self._random_headings([rngs[k] for k in again], [all_points[k] for k in again],
+                                                         interval, raise_if_none=last)):
+                headings[k] = h
+        return headings
 
-    def _random_heading(self, rng, start: np.ndarray, target: np.ndarray,
-                        interval: tuple[float, float] = (-math.pi, math.pi)) -> float:
-        """A heading drawn uniformly in ``interval`` among those whose first 10 units straight ahead are legal
-        and from which the planner finds a legal path to ``target`` (the first target): every drawn
-        episode can be won, and has its yardstick.
+    def _random_headings(self, rngs: list, all_points: list, interval: tuple[float, float] = (-math.pi, math.pi),
+                         raise_if_none: bool = True) -> list[float | None]:
+        """For each generator a heading drawn uniformly in ``interval`` among those whose first 10 units
+        straight ahead from ``points[0]`` are legal and from which the planner finds a legal path to
+        ``points[1]`` (the first target): every drawn episode can be won, and has its yardstick. Where
+        MAX_DRAWS headings fail, None (or a SceneError naming the start, with ``raise_if_none``).
 
-        The swept-disc check of the first 10 units is cheap and rejects most bad headings; the path check
-        (a shortest-path query from the pose, :meth:`~sweeper_env.planner.Planner.reachable`) settles the rest, about 1 in 1,000 on the CUMCM scene.
-        It is needed only where neither turning circle is legal whole: where one is, the robot can turn on it
-        to any heading, and the planner always finds a path (``tests/test_reliability.py`` checks this on
-        thousands of draws near obstacles and walls).
+        The swept-disc check of the first 10 units is cheap and rejects most bad headings (one batched query
+        for every generator still drawing); the path check (:meth:`~sweeper_env.planner.Planner.reachable`)
+        settles the rest. It is needed only where neither turning circle is legal whole (7 % of the random
+        task's draws on the CUMCM scene): where one is, the robot can turn on it to any heading, and the planner
+        always finds a path (``tests/test_reliability.py`` checks this on thousands of draws near obstacles and
+        walls). The goal's node distances answer most of those checks (a path the planner's query surely
+        holds, :func:`~sweeper_env.planner.potential.reaches_from`); the full query decides the others.
         """
         limit = self.config.clearance_limit
         r = self.scene.min_turn_radius
         x0, y0, x1, y1 = self.scene.bounds
+        starts = np.array([points[0] for points in all_points], float).reshape(-1, 2)
+        lo, span = float(interval[0]), float(interval[1]) - float(interval[0])
+        out: list = [None] * len(rngs)
+        pending = np.arange(len(rngs))
         for _ in range(MAX_DRAWS):
-            h = math.remainder(float(rng.uniform(*interval)), 2 * math.pi)
-            u = np.array([math.cos(h), math.sin(h)])
+            if not len(pending):
+                return out
+            h = [math.remainder(uniform(rngs[k], lo, span), 2 * math.pi) for k in pending]
+            u = np.array([(math.cos(a), math.sin(a)) for a in h])
+            start = starts[pending]
             end = start + r * u
-            if not (self.scene.inside_bounds(end[None])[0] and self.world.motion_clearance(Line(start, end)) >= limit):
-                continue
-            # the turning circles' centres: a circle is legal whole where its centre is a radius clear of that
-            centres = start + r * np.array([[-u[1], u[0]], [u[1], -u[0]]])
-            walls = np.minimum(np.minimum(centres[:, 0] - x0, x1 - centres[:, 0]), np.minimum(centres[:, 1] - y0, y1 - centres[:, 1]))
-            whole = (self.world.clearances(centres) >= self.scene.clearance + r) & (walls >= r)
-            if not whole.any() and not self.planner.reachable(start, target, h):
-                continue  # facing a wall or a margin up close: both turning circles are cut
-            return h
-        within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
-        raise SceneError(f"no heading{within} from start {tuple(start)} leaves 10 units of legal straight line and "
-                         f"a legal path ({MAX_DRAWS} draws)")
+            ok = self.scene.inside_bounds(end) & (self.world.segment_clearances(start, end) >= limit)
+            # the turning circles' centres, left and right of the heading (start + r (-u_y, u_x), start + r (u_y,
+            # -u_x)): a circle is legal whole where its centre is a radius clear of obstacles and walls
+            ru = r * u
+            centres = np.concatenate([start[:, None] + ru[:, None, ::-1] * [-1.0, 1.0], start[:, None] + ru[:, None, ::-1] * [1.0, -1.0]], 1)
+            cx, cy = centres[..., 0], centres[..., 1]
+            walls = np.minimum(np.minimum(cx - x0, x1 - cx), np.minimum(cy - y0, y1 - cy))
+            whole = (self.world.clearances(centres.reshape(-1, 2)).reshape(-1, 2) >= self.scene.clearance + r) & (walls >= r)
+            for row in np.flatnonzero(ok & ~(whole[:, 0] | whole[:, 1])):  # facing a wall or a margin up close: both circles cut
+                k = pending[row]
+                ok[row] = self.planner.reachable(starts[k], all_points[k][1], h[row], self.departures)
+            for row in np.flatnonzero(ok).tolist():
+                out[pending[row]] = h[row]
+            pending = pending[~ok]
+        if len(pending) and raise_if_none:
+            within = "" if interval == (-math.pi, math.pi) else f" in [{interval[0]:g}, {interval[1]:g}]"
+            raise SceneError(f"no heading{within} from start {tuple(starts[pending[0]])} leaves 10 units of legal "
+                             f"straight line and a legal path ({MAX_DRAWS} draws)")
+        return out
+
+
+def uniform(rng: np.random.Generator, low, span, size=None):
+    """``rng.uniform(low, low + span, size)``, the same numbers from the same stream (numpy's uniform is
+    ``low + (high - low) * next_double``), without the argument handling that makes it 30 us a call."""
+    return low + span * (rng.random() if size is None else rng.random(size))
 
 
 def choose_scene(config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None) -> tuple[int, Scene]:

@@ -97,7 +97,7 @@ class SweeperVectorEnv(VectorEnv):
         rows = [int(i) for i in rows]
         if rows:
             seeds = seeds or [None] * len(rows)
-            self.core.start(rows, [self.core.sampler.draw(self._rng(i, s), options) for i, s in zip(rows, seeds)])
+            self.core.start(rows, self.core.sampler.draw_many([self._rng(i, s) for i, s in zip(rows, seeds)], options))
             if self._trails is not None:
                 for i in rows:
                     self._trails[i] = [(float(self.core.x[i]), float(self.core.y[i]))]

@@ -204,6 +204,35 @@ def _item_clearance(kind, q0, q1, q2, q3, q4, cutoff, lox, loy, hix, hiy, first,
     return best
 
 
+def _segment_clear(ax, ay, bx, by, cutoff, limit, lox, loy, hix, hiy, first, count, sx, sy, ex, ey, dfirst, dcount, dcx,
+                   dcy, dr):
+    """Whether the segment (ax, ay)-(bx, by) keeps ``limit`` (<= ``cutoff``) from every obstacle:
+    ``_item_clearance(0, ...) >= limit`` for the same cutoff, the same answer, sooner. It stops at the first
+    distance below the limit, and skips an obstacle whose bounding circle lies beyond the cutoff from the
+    segment (each of its distances would be more than the cutoff)."""
+    ilx, ihx, ily, ihy = min(ax, bx), max(ax, bx), min(ay, by), max(ay, by)
+    ux, uy = bx - ax, by - ay
+    lu = ux * ux + uy * uy
+    iu = 1.0 / lu if lu > 0 else 0.0
+    for o in range(first.shape[0]):
+        if ilx > hix[o] + cutoff or ihx < lox[o] - cutoff or ily > hiy[o] + cutoff or ihy < loy[o] - cutoff:
+            continue
+        half = 0.5 * math.hypot(hix[o] - lox[o], hiy[o] - loy[o])
+        far = half + cutoff + 1e-6 * (1.0 + half + cutoff)
+        if _point_segment_dist2(0.5 * (lox[o] + hix[o]), 0.5 * (loy[o] + hiy[o]), ax, ay, ux, uy, iu) > far * far:
+            continue
+        for e in range(first[o], first[o] + count[o]):
+            if not _segment_pair_distance(ax, ay, bx, by, sx[e], sy[e], ex[e], ey[e]) >= limit:
+                return False
+        if _inside(ax, ay, first[o], count[o], sx, sy, ex, ey) and not 0.0 >= limit:
+            return False
+        for k in range(dfirst[o], dfirst[o] + dcount[o]):
+            d = math.sqrt(_point_segment_dist2(dcx[k], dcy[k], ax, ay, ux, uy, iu))
+            if not max(d - dr[k], 0.0) >= limit:
+                return False
+    return True
+
+
 def _clearance(kind, q, cutoff, lox, loy, hix, hiy, first, count, sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr, out):
     """Per item (kind 0: segments q = (ax, ay, bx, by); 1: arcs q = (cx, cy, r, a0, sweep)), the distance to
     the nearest obstacle whose box comes within ``cutoff`` of the item's box (inf if none)."""
@@ -218,6 +247,7 @@ if AVAILABLE:
     _point_segment_dist2, _segment_pair_distance, _on_arc = _jit(_point_segment_dist2), _jit(_segment_pair_distance), _jit(_on_arc)
     _arc_pair_distance, _point_arc_distance, _inside = _jit(_arc_pair_distance), _jit(_point_arc_distance), _jit(_inside)
     _point_signed_clearance, _item_clearance = _jit(_point_signed_clearance), _jit(_item_clearance)
+    _segment_clear = _jit(_segment_clear)
     _lidar_one = _jit(_lidar_one)
     lidar = _jit(_lidar)
     signed_clearance = _jit(_signed_clearance)
@@ -226,3 +256,5 @@ else:
     lidar = signed_clearance = clearance = None
 #: One item's exact clearance, one point's signed clearance and one robot's lidar, for other compiled loops.
 item_clearance, point_signed_clearance, lidar_one = _item_clearance, _point_signed_clearance, _lidar_one
+#: Whether one segment keeps a clearance (``item_clearance(0, ...) >= limit``, stopping at the first breach).
+segment_clear = _segment_clear

@@ -75,8 +75,8 @@ def _finish(at, owner, point, line, legal, radius, leg_line, goal, ox, oy, spaci
         gx, gy = goal[o, 0], goal[o, 1]
         if legal[a]:
             direct = math.hypot(gx - px, gy - py)
-            if direct < v and kernels.item_clearance(0, px, py, gx, gy, 0.0, clearance, lox, loy, hix, hiy, first, count,
-                                                     sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr) >= clearance - tol:
+            if direct < v and kernels.segment_clear(px, py, gx, gy, clearance, clearance - tol, lox, loy, hix, hiy, first, count,
+                                                    sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr):
                 v, arg = direct, PICK_GOAL
         else:
             v = math.inf
@@ -137,10 +137,10 @@ def _last_legs(goals, cx, cy, cr, cdir, group_start, group_end, sorted_key, nkey
                 trusted = next_ok[at]
             node[g, j] = order[at] if order.shape[0] else at
             sweep[g, j] = s
-            if good:
-                good = kernels.item_clearance(0, tx, ty, gx, gy, 0.0, clearance, lox, loy, hix, hiy, first, count, sx, sy,
-                                              ex, ey, dfirst, dcount, dcx, dcy, dr) >= clearance - tol
             good = good and x0 - 1e-9 <= tx <= x1 + 1e-9 and y0 - 1e-9 <= ty <= y1 + 1e-9
+            if good:
+                good = kernels.segment_clear(tx, ty, gx, gy, clearance, clearance - tol, lox, loy, hix, hiy, first, count, sx, sy,
+                                             ex, ey, dfirst, dcount, dcx, dcy, dr)
             angles[g, j], key[g, j] = angle, kk
             line[g, j] = math.hypot(gx - tx, gy - ty) if good else math.inf
             good = good and has
@@ -168,7 +168,102 @@ def _to_goal(distance, node, sweep, line, ok, radius, out):
                     out[g, i] = t
 
 
+def _landing(sorted_key, nkey, group_start, group_end, grp, kk, forward):
+    """NodeDistances.landing for one tangent point of travel angle ``kk`` on group ``grp``: (sorted position of
+    the static node reached, sweep to it, position of the node before it); -1 where the group has none."""
+    gs, ge = group_start[grp], group_end[grp]
+    if ge <= gs:
+        return -1, 0.0, -1
+    top = sorted_key.shape[0] - 1
+    if forward:
+        pos = np.searchsorted(sorted_key, grp * 10.0 + kk, side="left")
+        pos = gs if pos >= ge else pos
+        prev = ge - 1 if pos == gs else pos - 1
+        at = min(max(pos, 0), top)
+        return at, (nkey[at] - kk) % TWO_PI, min(max(prev, 0), top)
+    pos = np.searchsorted(sorted_key, grp * 10.0 + kk, side="right")
+    pos = (ge if pos <= gs else pos) - 1
+    at = min(max(pos, 0), top)
+    return at, (kk - nkey[at]) % TWO_PI, at
+
+
+def _arc_inside(cx, cy, r, a0, sw, x0, y0, x1, y1, tol):
+    """geometry.arc_bounds_ok for one arc (centre, radius, start angle, signed sweep)."""
+    for k in range(2):
+        a = a0 if k == 0 else a0 + sw
+        px, py = cx + r * math.cos(a), cy + r * math.sin(a)
+        if not (px >= x0 - tol and px <= x1 + tol and py >= y0 - tol and py <= y1 + tol):
+            return False
+    direction = 1.0 if sw >= 0 else -1.0
+    for k in range(4):
+        angle = k * (math.pi / 2) if k < 3 else 1.5 * math.pi
+        covered = ((angle - a0) * direction) % TWO_PI <= abs(sw) + 1e-12
+        extreme = (cx + r if k == 0 else cy + r if k == 1 else cx - r if k == 2 else cy - r)
+        over = extreme - x1 if k == 0 else extreme - y1 if k == 1 else x0 - extreme if k == 2 else y0 - extreme
+        if covered and not over <= tol:
+            return False
+    return True
+
+
+def _reaches(scx, scy, sr, sdir, sangle, cx, cy, cr, cone_start, cone_width, group_start, group_end, sorted_key, nkey,
+             order, next_ok, to_goal, apart, x0, y0, x1, y1, clearance, tol, lox, loy, hix, hiy, first, count, sx, sy, ex,
+             ey, dfirst, dcount, dcx, dcy, dr):
+    """:func:`sweeper_env.planner.potential.reaches_from` as one loop that stops at the first sure path: per start
+    circle i (centre, radius, direction, the pose's angle on it) and clearance circle c either way round, the
+    tangent of ``graph.bitangents`` (with the normal-cone test of ``TangentGraph._tangents``), its landing, the
+    tangent's and the start arc's exact checks."""
+    if order.shape[0] == 0:
+        return False
+    for i in range(scx.shape[0]):
+        d1, r1 = sdir[i], sr[i]
+        for c in range(cx.shape[0]):
+            for q in range(2):
+                d2, r2 = (1.0 if q == 0 else -1.0), cr[c]
+                dx, dy = cx[c] - scx[i], cy[c] - scy[i]
+                dist = math.hypot(dx, dy)
+                k = d2 * r2 - d1 * r1
+                safe = dist if dist > 0 else 1.0
+                a = k / safe
+                if not (abs(a) <= 1.0 + 1e-12 and dist > 0):
+                    continue
+                a = min(max(a, -1.0), 1.0)
+                b = math.sqrt(1.0 - a * a)
+                if not b * dist > 1e-12:
+                    continue
+                ex_, ey_ = dx / safe, dy / safe
+                nx, ny = a * ex_ + b * -ey_, a * ey_ + b * ex_
+                t1x, t1y = scx[i] - (d1 * r1) * nx, scy[i] - (d1 * r1) * ny
+                t2x, t2y = cx[c] - (d2 * r2) * nx, cy[c] - (d2 * r2) * ny
+                arrival = math.atan2(t2y - cy[c], t2x - cx[c])
+                off = (arrival - cone_start[c]) % TWO_PI
+                if not (off <= cone_width[c] + 1e-9 or off >= TWO_PI - 1e-9):
+                    continue
+                grp = c * 2 + (1 if d2 < 0 else 0)
+                kk = (arrival * d2) % TWO_PI
+                at, ahead, prev = _landing(sorted_key, nkey, group_start, group_end, grp, kk, True)
+                if at < 0 or not next_ok[prev] or not ahead > apart:
+                    continue
+                _, behind, _ = _landing(sorted_key, nkey, group_start, group_end, grp, kk, False)
+                if not behind > apart or not to_goal[order[at]] < math.inf:
+                    continue
+                if not (x0 - 1e-9 <= t1x <= x1 + 1e-9 and y0 - 1e-9 <= t1y <= y1 + 1e-9 and x0 - 1e-9 <= t2x <= x1 + 1e-9
+                        and y0 - 1e-9 <= t2y <= y1 + 1e-9):
+                    continue
+                if not kernels.segment_clear(t1x, t1y, t2x, t2y, clearance, clearance - tol, lox, loy, hix, hiy, first, count,
+                                             sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr):
+                    continue
+                start = sangle[i]
+                sw = (math.atan2(t1y - scy[i], t1x - scx[i]) - start) * d1 % TWO_PI
+                if not _arc_inside(scx[i], scy[i], r1, start, d1 * sw, x0, y0, x1, y1, 1e-9):
+                    continue
+                if kernels.item_clearance(1, scx[i], scy[i], r1, start, d1 * sw, clearance, lox, loy, hix, hiy, first,
+                                          count, sx, sy, ex, ey, dfirst, dcount, dcx, dcy, dr) >= clearance - tol:
+                    return True
+    return False
+
+
 if kernels.AVAILABLE:
-    last_legs, to_goal = _jit(_last_legs), _jit(_to_goal)
+    _landing, _arc_inside = _jit(_landing), _jit(_arc_inside)
+    last_legs, to_goal, reaches = _jit(_last_legs), _jit(_to_goal), _jit(_reaches)
 else:
-    last_legs = to_goal = None
+    last_legs = to_goal = reaches = None

@@ -13,7 +13,7 @@ import numpy as np
 
 from sweeper_env.planner.fastest import fastest_path, optimise_route, turns_from_path
 from sweeper_env.planner.field import GoalDistances
-from sweeper_env.planner.potential import Departures, GoalPotential, TourPotential
+from sweeper_env.planner.potential import Departures, GoalPotential, TourPotential, _last_legs, reaches_from
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
@@ -97,14 +97,21 @@ class Planner:
             raise PlanningError(self._no_path(s, g, heading_rad))
         return path
 
-    def reachable(self, start, goal, heading_rad: float | None = None) -> bool:
+    def reachable(self, start, goal, heading_rad: float | None = None, departures: Departures | None = None) -> bool:
         """Whether :meth:`shortest` finds a path (it raises PlanningError exactly where this is False), without
-        building the path."""
+        building the path. With a start heading and ``departures`` (this planner's, :meth:`departures`), the
+        goal's node distances first look for a path the query is sure to hold (:func:`reaches_from`: a fifth
+        of the query's time); the query decides where they find none."""
         try:
             s, g, heading_rad = self._ends(start, goal, heading_rad)
         except PlanningError:
             return False
         first, last = self._terminals(s, g, heading_rad)
+        if departures is not None and heading_rad is not None:
+            if departures.graph is not self.graph:
+                raise ValueError("reachable: departures of another scene's planner")
+            if reaches_from(departures, _last_legs(departures, g[None])[0][0], first):
+                return True
         return bool(np.isfinite(self.graph.shortest_many([first], [last])[0][0, 0]))
 
     def _no_path(self, s, g, heading_rad) -> str:

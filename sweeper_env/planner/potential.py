@@ -233,6 +233,63 @@ def departures(graph: TangentGraph, nodes: NodeDistances, points: np.ndarray):
     return node.astype(np.int32), line, key, sweep, arc_ok.reshape(ok.shape), legal_point, corner
 
 
+#: How far (radians) a tangent point must lie from a static node for :func:`reaches_from` to place it between two.
+_APART = 1e-9
+
+
+def reaches_from(departures: Departures, to_goal: np.ndarray, circles: list, compiled: bool | None = None) -> bool:
+    """Whether the planner's query graph from start ``circles`` (a pose's turning circles,
+    :func:`~sweeper_env.planner.graph.pose_terminal`) to a goal surely holds a path, given every static node's
+    distance ``to_goal`` (:attr:`GoalPotential.node_to_goal`).
+
+    A path it is sure of: along a start circle (a legal arc) onto a legal tangent to a clearance circle, landing
+    inside a legal chain arc of the static graph, on to the static node ending that arc, and from there to the
+    goal (a finite distance). The arc and the tangent are computed by the functions :class:`GraphQuery` uses,
+    candidate for candidate; the pieces of a legal chain arc and the static graph's edges are the query's
+    without a check. So True is the query's answer, in a fraction of its time; False leaves the question to
+    the query (a path may leave another way).
+
+    The compiled loop of :mod:`sweeper_env.kernels.potential` (where ``compiled``, by default where numba is on)
+    stops at the first such path; the array passes here are its reference.
+    """
+    g, nodes = departures.graph, departures.nodes
+    n_sc = len(g.radii)
+    if not n_sc or not g.n_static_nodes or not circles or not np.isfinite(to_goal).any():
+        return False
+    if kernels.AVAILABLE if compiled is None else compiled:
+        from sweeper_env.kernels import potential as kp
+
+        scene = g.scene
+        start = np.array([[*c.center, c.radius, c.direction, c.angle] for c in circles], float).T.copy()
+        return bool(kp.reaches(*start, g.centers[:, 0].copy(), g.centers[:, 1].copy(), g.radii, g.cone_start,
+                               g.cone_width, nodes.group_start, nodes.group_end, nodes.sorted_key, nodes.key, nodes.order,
+                               nodes.next_ok, np.asarray(to_goal, float), _APART, *scene.bounds, scene.clearance, TOL,
+                               *geometry.kernel_arrays(scene)))
+    centers = np.concatenate([g.centers, np.array([c.center for c in circles], float)])
+    radii = np.concatenate([g.radii, np.array([c.radius for c in circles], float)])
+    tdir = np.array([c.direction for c in circles], float)
+    tang = np.array([c.angle for c in circles], float)
+    # the query's first candidates: each start circle onto each clearance circle, either way round
+    a, b, dd = np.meshgrid(n_sc + np.arange(len(circles)), np.arange(n_sc), DIRECTIONS, indexing="ij")
+    cf, ct, dt = a.ravel(), b.ravel(), dd.ravel()
+    df = tdir[cf - n_sc]
+    keep, t1, t2 = g._tangents(centers, radii, cf, df, ct, dt)
+    cf, df, ct, dt = cf[keep], df[keep], ct[keep], dt[keep]
+    rel = t2 - centers[ct]
+    arrival = np.arctan2(rel[:, 1], rel[:, 0])
+    node, ahead, trusted, has = nodes.landing(ct, dt, arrival, forward=True)
+    _, behind, _, _ = nodes.landing(ct, dt, arrival, forward=False)
+    # strictly between two static nodes, so that the query's travel order puts it where the landing does
+    land = np.flatnonzero(has & trusted & (ahead > _APART) & (behind > _APART) & np.isfinite(to_goal[node]))
+    if not len(land):
+        return False
+    cf, df, t1 = cf[land], df[land], t1[land]
+    rel = t1 - centers[cf]
+    start = tang[cf - n_sc]
+    sweep = geometry.sweep(start, np.arctan2(rel[:, 1], rel[:, 0]), df)
+    return bool(g._arcs_ok(centers[cf], radii[cf], start, df * sweep).any())
+
+
 def _arcs_legal(graph: TangentGraph, circle: np.ndarray, start: np.ndarray, signed_sweep: np.ndarray) -> np.ndarray:
     scene = graph.scene
     center, radius = graph.centers[circle], graph.radii[circle]
@@ -620,7 +677,8 @@ class TourPotential:
             raise ValueError(f"{len(points)} points have {len(points) - 2} later legs, got {len(later_legs)}")
         self.legs = legs if legs is not None else [GoalPotential(departures, p) for p in points[1:]]
         # rest[k]: length of the legs after the one leading to points[k + 1]
-        self.rest = np.r_[np.cumsum(later_legs[::-1])[::-1], 0.0]
+        self.rest = np.zeros(len(later_legs) + 1)
+        self.rest[:-1] = np.cumsum(later_legs[::-1])[::-1]
 
     def at(self, x: float, y: float, stage: int) -> float:
         return self.legs[stage].at(x, y) + float(self.rest[stage])
