@@ -14,7 +14,7 @@ import numpy as np
 
 from sweeper_env.env.observation import goal_scale
 from sweeper_env.planner.potential import (PICK_DTYPE, PICK_NONE, Departures, GoalPotential, TourPotential, bilinear_batch,
-                                           cells, fill, fill_cells, first_corner_batch)
+                                           cells, fill_cells, first_corner_batch)
 
 #: Stands in for the picks and corners where the route hint is off (the compiled gather reads none).
 _NO_PICKS, _NO_CORNERS = np.zeros((1, 1), PICK_DTYPE), np.zeros((1, 1, 2))
@@ -146,15 +146,11 @@ class PotentialRows:
             first = np.cumsum([0] + [len(t) for t in targets])
             for m, k in enumerate(own):
                 potentials[k] = sampler.new_potential(drawn[k][0], legs[first[m]:first[m + 1]])
-            starts = [drawn[k][0][0] for k in own]
-            fill([potentials[k].legs[0] for k in own], [potentials[k].legs[0].block(*self._cell(p)) for k, p in zip(own, starts)])
+            starts = np.array([drawn[k][0][0] for k in own], float)
+            i, j = cells(self.dep, starts[:, 0], starts[:, 1])
+            fill_cells(self.values, np.array([self._row_of[id(potentials[k].legs[0])] for k in own]), i, j,
+                       self._leg.__getitem__, self.picks, in_rows=True)
         return potentials
-
-    def _cell(self, point) -> tuple[int, int]:
-        nx, ny = self.dep.shape
-        px = min(max((point[0] - self.dep.origin[0]) / self.dep.spacing, 0.0), nx - 1 - 1e-9)
-        py = min(max((point[1] - self.dep.origin[1]) / self.dep.spacing, 0.0), ny - 1 - 1e-9)
-        return int(px), int(py)
 
     # -- gathers -----------------------------------------------------------------------------------------
 
@@ -186,6 +182,7 @@ class PotentialRows:
 
         if gather():
             i, j = cells(dep, x[missing], y[missing])
-            fill_cells(self.values, rows[missing], i, j, self._leg.__getitem__, self.picks)
+            stale = rows[missing]
+            fill_cells(self.values, stale, i, j, self._leg.__getitem__, self.picks, in_rows=all(self._pooled[r] for r in stale.tolist()))
             gather()
         return values, out_c if corners else None

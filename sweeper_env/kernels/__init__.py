@@ -222,6 +222,11 @@ def _segment_clear(ax, ay, bx, by, cutoff, limit, lox, loy, hix, hiy, first, cou
         if _point_segment_dist2(0.5 * (lox[o] + hix[o]), 0.5 * (loy[o] + hiy[o]), ax, ay, ux, uy, iu) > far * far:
             continue
         for e in range(first[o], first[o] + count[o]):
+            # an edge whose bounding circle lies beyond the cutoff is farther than the cutoff
+            mx, my, h = 0.5 * (sx[e] + ex[e]), 0.5 * (sy[e] + ey[e]), 0.5 * math.hypot(ex[e] - sx[e], ey[e] - sy[e])
+            reach = h + cutoff + 1e-6 * (1.0 + h + cutoff)
+            if _point_segment_dist2(mx, my, ax, ay, ux, uy, iu) > reach * reach:
+                continue
             if not _segment_pair_distance(ax, ay, bx, by, sx[e], sy[e], ex[e], ey[e]) >= limit:
                 return False
         if _inside(ax, ay, first[o], count[o], sx, sy, ex, ey) and not 0.0 >= limit:

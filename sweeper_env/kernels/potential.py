@@ -13,13 +13,26 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from sweeper_env import kernels
 
 TWO_PI = 2.0 * math.pi
 #: The pick codes beside a candidate's index (sweeper_env.planner.potential.PICK_GOAL / PICK_NONE).
 PICK_GOAL, PICK_NONE = -1, -2
+
+
+def _bisect(a, v, right):
+    """``np.searchsorted(a, v, side="right" if right else "left")`` for one value (numba's builds an array)."""
+    lo, hi = 0, a.shape[0]
+    if v != v:  # NaN sorts last
+        return hi
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if a[mid] < v or (right and a[mid] == v):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 def _routes(at, owner, n_static, node, line, key, to_next, arc_ok, radius, to_goal, leg_key, leg_line, via, pick, one,
@@ -130,7 +143,7 @@ def _last_legs(goals, cx, cy, cr, cdir, group_start, group_end, sorted_key, nkey
             at = 0
             trusted = False
             if n_sorted > 0:
-                pos = np.searchsorted(sorted_key, grp * 10.0 + kk, side="right")
+                pos = _bisect(sorted_key, grp * 10.0 + kk, True)
                 pos = (ge if pos <= gs else pos) - 1
                 at = min(max(pos, 0), top)
                 s = (kk - nkey[at]) % TWO_PI
@@ -176,12 +189,12 @@ def _landing(sorted_key, nkey, group_start, group_end, grp, kk, forward):
         return -1, 0.0, -1
     top = sorted_key.shape[0] - 1
     if forward:
-        pos = np.searchsorted(sorted_key, grp * 10.0 + kk, side="left")
+        pos = _bisect(sorted_key, grp * 10.0 + kk, False)
         pos = gs if pos >= ge else pos
         prev = ge - 1 if pos == gs else pos - 1
         at = min(max(pos, 0), top)
         return at, (nkey[at] - kk) % TWO_PI, min(max(prev, 0), top)
-    pos = np.searchsorted(sorted_key, grp * 10.0 + kk, side="right")
+    pos = _bisect(sorted_key, grp * 10.0 + kk, True)
     pos = (ge if pos <= gs else pos) - 1
     at = min(max(pos, 0), top)
     return at, (kk - nkey[at]) % TWO_PI, at
@@ -263,7 +276,7 @@ def _reaches(scx, scy, sr, sdir, sangle, cx, cy, cr, cone_start, cone_width, gro
 
 
 if kernels.AVAILABLE:
-    _landing, _arc_inside = _jit(_landing), _jit(_arc_inside)
+    _bisect, _landing, _arc_inside = _jit(_bisect), _jit(_landing), _jit(_arc_inside)
     last_legs, to_goal, reaches = _jit(_last_legs), _jit(_to_goal), _jit(_reaches)
 else:
     last_legs = to_goal = reaches = None

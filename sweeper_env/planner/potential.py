@@ -603,16 +603,45 @@ def _cells(departures: Departures, x: np.ndarray, y: np.ndarray):
 
 
 def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, potential_of_row,
-               picks: np.ndarray | None = None) -> None:
+               picks: np.ndarray | None = None, in_rows: bool = False) -> None:
     """Compute the grid values around cells (i[n], j[n]) of the potentials of rows ``rows[n]`` (one batch),
-    and copy them into those rows of ``matrix`` (and ``picks``, the rows' first-corner picks, when given)."""
+    and copy them into those rows of ``matrix`` (and ``picks``, the rows' first-corner picks, when given).
+
+    ``in_rows``: every one of those potentials keeps its grid in its row of ``matrix`` (and of ``picks``), as a
+    pool's do; the missing points are then found, and their values stored, for all rows at once."""
+    rows = np.asarray(rows, int)
     pots = [potential_of_row(r) for r in rows]
-    blocks = [potential.block(a, b) for potential, a, b in zip(pots, i, j)]
-    fill(pots, blocks)
-    for potential, block, row in zip(pots, blocks, rows):
-        matrix[row, block] = potential.values[block]
-        if picks is not None:
-            picks[row, block] = potential.pick[block]
+    if not in_rows:
+        blocks = [potential.block(a, b) for potential, a, b in zip(pots, i, j)]
+        fill(pots, blocks)
+        for potential, block, row in zip(pots, blocks, rows):
+            matrix[row, block] = potential.values[block]
+            if picks is not None:
+                picks[row, block] = potential.pick[block]
+        return
+    if not len(rows):
+        return
+    index, inside = block_indices(pots[0].dep, np.asarray(i, int), np.asarray(j, int))
+    which, col = np.nonzero(inside & np.isnan(matrix[rows[:, None], index]))
+    if not len(which):
+        return
+    live, owner = np.unique(which, return_inverse=True)
+    point, dep = index[which, col], pots[0].dep
+    value, pick = grid_values(dep, point, dep.ensure(point), owner, [pots[k] for k in live])
+    matrix[rows[which], point] = value
+    if picks is not None:
+        picks[rows[which], point] = pick
+
+
+def block_indices(departures: Departures, i: np.ndarray, j: np.ndarray, reach: int = BLOCK) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`GoalPotential.block` of N cells at once: the grid points (N, (2 reach)^2) around cell (i[n], j[n]),
+    and which of them lie on the grid (the others are placeholders)."""
+    nx, ny = departures.shape
+    offsets = np.arange(1 - reach, reach + 1)
+    ii, jj = i[:, None] + offsets, j[:, None] + offsets
+    inside = ((ii >= 0) & (ii < nx))[:, :, None] & ((jj >= 0) & (jj < ny))[:, None, :]
+    index = np.clip(ii, 0, nx - 1)[:, :, None] * ny + np.clip(jj, 0, ny - 1)[:, None, :]
+    return index.reshape(len(i), -1), inside.reshape(len(i), -1)
 
 
 def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, corners: np.ndarray,
