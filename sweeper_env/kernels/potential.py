@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 
-
 from sweeper_env import kernels
 
 TWO_PI = 2.0 * math.pi
