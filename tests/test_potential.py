@@ -190,3 +190,27 @@ def test_a_sure_path_from_a_pose_is_one_the_full_query_finds(scene, dense):
         found += full
         sure += quick
     assert sure >= 0.8 * found and found > 100
+
+
+def test_missing_blocks_compiled_equals_the_array_passes(departures):
+    """The grid points a step must fill (the blocks round the robots' cells that their rows lack), as one compiled
+    loop and as array passes: the same points, cells and order, at the grid's edges too."""
+    from sweeper_env import kernels
+    from sweeper_env.planner.potential import missing_blocks
+
+    if not kernels.AVAILABLE:
+        pytest.skip("numba is off: there is one implementation")
+    nx, ny = departures.shape
+    rng = np.random.default_rng(6)
+    matrix = rng.uniform(0, 1, (5, nx * ny))
+    matrix[rng.uniform(0, 1, matrix.shape) < 0.4] = np.nan
+    i = np.r_[rng.integers(0, nx - 1, 40), 0, nx - 2, 0, nx - 2]
+    j = np.r_[rng.integers(0, ny - 1, 40), 0, ny - 2, ny - 2, 0]
+    rows = rng.integers(0, 5, len(i))
+    for reach in (1, 2, 3):
+        compiled = missing_blocks(departures, matrix, rows, i, j, reach, compiled=True)
+        reference = missing_blocks(departures, matrix, rows, i, j, reach, compiled=False)
+        for a, b in zip(compiled, reference):
+            assert np.array_equal(a, b)
+        point, owner, live = reference
+        assert np.isnan(matrix[rows[live][owner], point]).all() and len(point) > 50

@@ -97,11 +97,36 @@ def _finish(at, owner, point, line, legal, radius, leg_line, goal, ox, oy, spaci
         value[n], pick[n] = v, arg
 
 
+def _missing_blocks(i, j, rows, matrix, nx, ny, reach, point, owner, live):
+    """The grid points of each cell's block (:func:`sweeper_env.planner.potential.block_indices`) that row
+    ``rows[n]`` of ``matrix`` has no value for (NaN), as :func:`numpy.nonzero` lists them: ``point``, with the
+    index into ``live`` (the cells with any) of its cell in ``owner``. Returns (points, live cells)."""
+    count = n_live = 0
+    for n in range(i.shape[0]):
+        first = True
+        for a in range(i[n] + 1 - reach, i[n] + reach + 1):
+            if a < 0 or a >= nx:
+                continue
+            for b in range(j[n] + 1 - reach, j[n] + reach + 1):
+                if b < 0 or b >= ny:
+                    continue
+                k = a * ny + b
+                if matrix[rows[n], k] != matrix[rows[n], k]:
+                    if first:
+                        live[n_live] = n
+                        n_live += 1
+                        first = False
+                    point[count] = k
+                    owner[count] = n_live - 1
+                    count += 1
+    return count, n_live
+
+
 if kernels.AVAILABLE:
     _jit = kernels.numba.njit(cache=True)
-    routes, finish = _jit(_routes), _jit(_finish)
+    routes, finish, missing_blocks = _jit(_routes), _jit(_finish), _jit(_missing_blocks)
 else:
-    routes = finish = None
+    routes = finish = missing_blocks = None
 
 
 def _last_legs(goals, cx, cy, cr, cdir, group_start, group_end, sorted_key, nkey, order, next_ok, x0, y0, x1, y1,

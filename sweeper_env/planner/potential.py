@@ -182,7 +182,10 @@ class Departures:
     def ensure(self, index: np.ndarray) -> np.ndarray:
         """Compute the departures of grid points ``index`` not computed yet; their rows in the tables."""
         index = np.asarray(index)
-        todo = np.unique(index[self.slot[index] < 0])
+        slots = self.slot[index]
+        if len(slots) and slots.min() >= 0:  # all known (the whole grid, once a run has gone on a while)
+            return slots
+        todo = np.unique(index[slots < 0])
         if len(todo):
             out = departures(self.graph, self.nodes, self.point(todo))
             if self.used + len(todo) > len(self.legal):  # doubled, up to the whole grid
@@ -506,9 +509,8 @@ def grid_values(dep: Departures, point: np.ndarray, at: np.ndarray, owner: np.nd
     :mod:`sweeper_env.kernels.potential` where ``compiled`` (by default where numba is on), else
     :func:`grid_values_numpy`. The two agree bit for bit."""
     compiled = kernels.AVAILABLE if compiled is None else compiled
-    to_goal = np.stack([p.node_to_goal for p in pots])
-    leg_key, leg_line = np.stack([p.leg_key for p in pots]), np.stack([p.leg_line for p in pots])
-    goal = np.stack([p.goal for p in pots])
+    to_goal, leg_key, leg_line, goal = (_stacked([getattr(p, name) for p in pots])
+                                        for name in ("node_to_goal", "leg_key", "leg_line", "goal"))
     if not compiled:
         return grid_values_numpy(dep, point, at, owner, to_goal, leg_key, leg_line, goal)
     from sweeper_env.kernels import potential as kp
@@ -524,6 +526,11 @@ def grid_values(dep: Departures, point: np.ndarray, at: np.ndarray, owner: np.nd
     kp.finish(at, owner, point, dep.line, dep.legal, dep.radius, leg_line, goal, dep.origin[0], dep.origin[1], dep.spacing,
               dep.shape[1], scene.clearance, TOL, one, between, via, pick, *geometry.kernel_arrays(scene), value)
     return value, pick
+
+
+def _stacked(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays)``, without its checks for the one array a robot's step brings."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
 def grid_values_numpy(dep: Departures, point: np.ndarray, at: np.ndarray, owner: np.ndarray, to_goal: np.ndarray,
@@ -590,20 +597,22 @@ def _fill_margin(corners: np.ndarray, spacing: float) -> np.ndarray:
     return np.where(finite, corners, best)
 
 
-def _cells(departures: Departures, x: np.ndarray, y: np.ndarray):
+def _cells(departures: Departures, x: np.ndarray, y: np.ndarray, corners: bool = True):
     """(grid coordinates px, py, cell indices i, j, the cells' corner indices (N, 4)) of N points, the
     corners in the order (i, j), (i+1, j), (i, j+1), (i+1, j+1), as :meth:`GoalPotential.at` takes them."""
     s = departures.spacing
     nx, ny = departures.shape
-    px = np.clip((x - departures.origin[0]) / s, 0.0, nx - 1 - 1e-9)
-    py = np.clip((y - departures.origin[1]) / s, 0.0, ny - 1 - 1e-9)
+    # np.minimum/np.maximum: np.clip's numbers, without its 15 us of argument handling
+    px = np.minimum(np.maximum((x - departures.origin[0]) / s, 0.0), nx - 1 - 1e-9)
+    py = np.minimum(np.maximum((y - departures.origin[1]) / s, 0.0), ny - 1 - 1e-9)
     i, j = px.astype(int), py.astype(int)
-    k = i * ny + j
-    return px, py, i, j, np.stack([k, k + ny, k + 1, k + ny + 1], axis=1)
+    if not corners:
+        return px, py, i, j, None
+    return px, py, i, j, (i * ny + j)[:, None] + np.array([0, ny, 1, ny + 1])
 
 
 def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, potential_of_row,
-               picks: np.ndarray | None = None, in_rows: bool = False) -> None:
+               picks: np.ndarray | None = None, in_rows: bool = False, reach: int = BLOCK) -> None:
     """Compute the grid values around cells (i[n], j[n]) of the potentials of rows ``rows[n]`` (one batch),
     and copy them into those rows of ``matrix`` (and ``picks``, the rows' first-corner picks, when given).
 
@@ -612,7 +621,7 @@ def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarra
     rows = np.asarray(rows, int)
     pots = [potential_of_row(r) for r in rows]
     if not in_rows:
-        blocks = [potential.block(a, b) for potential, a, b in zip(pots, i, j)]
+        blocks = [potential.block(a, b, reach) for potential, a, b in zip(pots, i, j)]
         fill(pots, blocks)
         for potential, block, row in zip(pots, blocks, rows):
             matrix[row, block] = potential.values[block]
@@ -621,16 +630,35 @@ def fill_cells(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarra
         return
     if not len(rows):
         return
-    index, inside = block_indices(pots[0].dep, np.asarray(i, int), np.asarray(j, int))
-    which, col = np.nonzero(inside & np.isnan(matrix[rows[:, None], index]))
-    if not len(which):
+    dep = pots[0].dep
+    point, owner, live = missing_blocks(dep, matrix, rows, np.asarray(i, np.int64), np.asarray(j, np.int64), reach)
+    if not len(point):
         return
-    live, owner = np.unique(which, return_inverse=True)
-    point, dep = index[which, col], pots[0].dep
     value, pick = grid_values(dep, point, dep.ensure(point), owner, [pots[k] for k in live])
-    matrix[rows[which], point] = value
+    at = rows[live][owner]
+    matrix[at, point] = value
     if picks is not None:
-        picks[rows[which], point] = pick
+        picks[at, point] = pick
+
+
+def missing_blocks(departures: Departures, matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray,
+                   reach: int = BLOCK, compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The grid points around cells (i[n], j[n]) (:func:`block_indices`) that row ``rows[n]`` of ``matrix`` lacks
+    (NaN), cell by cell: (points, the index into ``live`` of each point's cell, ``live``: the cells with any).
+    One compiled loop where ``compiled`` (by default where numba is on), else array passes (the reference)."""
+    if kernels.AVAILABLE if compiled is None else compiled:
+        from sweeper_env.kernels import potential as kp
+
+        size = len(i) * (2 * reach) ** 2
+        point, owner, live = np.empty(size, np.int64), np.empty(size, np.int64), np.empty(len(i), np.int64)
+        count, n_live = kp.missing_blocks(i, j, rows, matrix, departures.shape[0], departures.shape[1], reach, point,
+                                          owner, live)
+        return point[:count], owner[:count], live[:n_live]
+    index, inside = block_indices(departures, i, j, reach)
+    which, col = np.nonzero(inside & np.isnan(matrix[rows[:, None], index]))
+    new = np.empty(len(which), bool)  # np.nonzero's rows come sorted: each new one starts a cell
+    new[:1], new[1:] = True, which[1:] != which[:-1]
+    return index[which, col], np.cumsum(new) - 1, which[new]
 
 
 def block_indices(departures: Departures, i: np.ndarray, j: np.ndarray, reach: int = BLOCK) -> tuple[np.ndarray, np.ndarray]:
@@ -640,7 +668,7 @@ def block_indices(departures: Departures, i: np.ndarray, j: np.ndarray, reach: i
     offsets = np.arange(1 - reach, reach + 1)
     ii, jj = i[:, None] + offsets, j[:, None] + offsets
     inside = ((ii >= 0) & (ii < nx))[:, :, None] & ((jj >= 0) & (jj < ny))[:, None, :]
-    index = np.clip(ii, 0, nx - 1)[:, :, None] * ny + np.clip(jj, 0, ny - 1)[:, None, :]
+    index = np.minimum(np.maximum(ii, 0), nx - 1)[:, :, None] * ny + np.minimum(np.maximum(jj, 0), ny - 1)[:, None, :]
     return index.reshape(len(i), -1), inside.reshape(len(i), -1)
 
 
@@ -659,7 +687,7 @@ def _gather(matrix: np.ndarray, rows: np.ndarray, i: np.ndarray, j: np.ndarray, 
 
 def cells(departures: Departures, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The grid cells (i, j) of N points."""
-    return _cells(departures, x, y)[2:4]
+    return _cells(departures, x, y, corners=False)[2:4]
 
 
 def bilinear_batch(matrix: np.ndarray, rows: np.ndarray, x: np.ndarray, y: np.ndarray, departures: Departures,
