@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sweeper_env.env import SweeperEnv, optimum, yardstick
+from sweeper_env.planner import planner_for
 from sweeper_env.scene import default_scene
 
 
@@ -33,6 +34,12 @@ def test_worker_answers_equal_the_in_process_planner(monkeypatch, tmp_path):
             assert ok
             expected = optimum._fastest_computed(scene, pts, h)
             assert answer["time"] == expected["time"] and answer["pieces"] == expected["pieces"]
+        # the shortest path itself, as the episode's length yardstick asks for it
+        planner = planner_for(scene)
+        for pts, h in asked:
+            ok, path = worker.take(worker.submit(scene, pts, h, "shortest"), queued=True)
+            expected = planner.shortest(np.array(pts[0]), np.array(pts[1]), h)
+            assert ok and path.length == expected.length and path.to_dicts() == expected.to_dicts()
     finally:
         worker.close()
 
@@ -126,6 +133,8 @@ def test_episodes_report_the_same_yardstick_with_and_without_the_worker(worker_o
     assert info["cause"] == "goal"
     pts, h = optimum.rounded(list(env.episode.points), env.episode.heading)
     assert info["optimal_time"] == optimum._fastest_computed(env.scene, pts, h)["time"]
+    shortest = planner_for(env.scene).shortest(np.array(pts[0]), np.array(pts[1]), h)
+    assert info["optimal_length"] == shortest.length
     assert (yardstick._worker is not None) == (worker_on == "1")
 
 

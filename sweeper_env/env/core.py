@@ -177,9 +177,9 @@ class SweeperCore:
             self.rows.release(i)
         potentials = self.rows.build(self.sampler, robots, drawn)
         episodes = [self.sampler.finish(d, p) for d, p in zip(drawn, potentials)]
-        if self.config.optimal_time == "fastest":
-            for ep in episodes:  # the yardstick, computed beside the episode (sweeper_env.env.yardstick)
-                ep.prefetch()
+        fastest = self.config.optimal_time == "fastest"
+        for ep in episodes:  # the yardsticks, computed beside the episode (sweeper_env.env.yardstick)
+            ep.prefetch(fastest)
         self._place(robots, episodes)
         return episodes
 

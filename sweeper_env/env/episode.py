@@ -65,22 +65,28 @@ class Episode:
             self._lazy["optimum"] = payload
         return self._lazy["optimum"]
 
-    def prefetch(self) -> None:
-        """Ask the yardstick worker (:mod:`sweeper_env.env.yardstick`) for this episode's optimum now, unless
-        this process has it already: by the episode's end it is ready, or nearly."""
-        if "optimum" in self._lazy or "prefetch" in self._lazy:
-            return
-        pts, h = optimum.rounded(self.points, self.optimum_heading)
-        if not optimum.known(self.scene, pts, h, is_rounded=True):
-            from sweeper_env.env.yardstick import Prefetch
+    def prefetch(self, fastest: bool = True) -> None:
+        """Ask the yardstick worker (:mod:`sweeper_env.env.yardstick`) for this episode's shortest path and, with
+        ``fastest``, its optimum now, unless this process has them already: by the episode's end they are
+        ready, or nearly (the shortest first: it takes a few milliseconds)."""
+        pts, h = optimum.rounded(self.points, self.heading)  # the shortest path leaves with the episode's heading
+        asks = [("prefetch_shortest", "shortest", "shortest", pts, h, optimum.shortest_known(self.scene, pts, h))]
+        if fastest:
+            if self.optimum_heading != self.heading:  # None: the optimum's heading is its own
+                pts, h = optimum.rounded(self.points, self.optimum_heading)
+            asks.append(("prefetch", "optimum", "fastest", pts, h, optimum.known(self.scene, pts, h, is_rounded=True)))
+        for slot, answer, kind, pts, h, known in asks:
+            if not known and answer not in self._lazy and slot not in self._lazy:
+                from sweeper_env.env.yardstick import Prefetch
 
-            self._lazy["prefetch"] = Prefetch(self.scene, pts, h)
+                self._lazy[slot] = Prefetch(self.scene, pts, h, kind)
 
     def withdraw(self) -> None:
-        """The episode failed: its optimum is not needed (the worker drops the request)."""
-        prefetch = self._lazy.pop("prefetch", None)
-        if prefetch is not None:
-            prefetch.withdraw()
+        """The episode failed: its yardsticks are not needed (the worker drops the requests)."""
+        for slot in ("prefetch_shortest", "prefetch"):
+            prefetch = self._lazy.pop(slot, None)
+            if prefetch is not None:
+                prefetch.withdraw()
 
     def baseline_plan(self, dt: float):
         """The baseline planner's plan among this episode's movers (:mod:`sweeper_env.planner.moving`), from the
@@ -104,7 +110,9 @@ class Episode:
     def shortest(self) -> Path:
         """The shortest path (or smooth tour) from the start pose, computed on first use."""
         if "shortest" not in self._lazy:
-            self._lazy["shortest"] = optimum.shortest(self.scene, list(self.points), self.heading)
+            prefetch = self._lazy.pop("prefetch_shortest", None)
+            path = prefetch.result() if prefetch is not None else None  # the worker's, if it has it
+            self._lazy["shortest"] = path if path is not None else optimum.shortest(self.scene, list(self.points), self.heading)
         return self._lazy["shortest"]
 
 

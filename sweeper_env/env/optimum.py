@@ -320,16 +320,31 @@ def widened(scene: Scene, margin: float) -> Scene:
     return dataclasses.replace(scene, clearance=scene.clearance + float(margin))
 
 
-@lru_cache(maxsize=1024)
+#: The shortest paths of this process, most recent last (at most _MEMORY_SIZE x 4).
+_shortest_memory: "OrderedDict[tuple, object]" = OrderedDict()
+
+
 def _shortest_cached(scene: Scene, points: tuple, heading: float | None):
-    planner = planner_for(scene)
-    pts = [np.array(p) for p in points]
-    if len(pts) > 2:
-        return planner.tour(pts, heading)
-    return planner.shortest(pts[0], pts[1], heading)
+    mkey = (scene, points, heading)
+    path = _shortest_memory.get(mkey)
+    if path is None:
+        planner = planner_for(scene)
+        pts = [np.array(p) for p in points]
+        path = planner.tour(pts, heading) if len(pts) > 2 else planner.shortest(pts[0], pts[1], heading)
+        _shortest_memory[mkey] = path
+        while len(_shortest_memory) > 4 * _MEMORY_SIZE:
+            _shortest_memory.popitem(last=False)
+    else:
+        _shortest_memory.move_to_end(mkey)
+    return path
 
 
 def shortest(scene: Scene, points, heading: float | None):
     """The shortest path (or smooth tour) through ``points`` from ``heading`` (a :class:`Path`)."""
     pts, h = rounded(points, heading)
     return _shortest_cached(scene, pts, h)
+
+
+def shortest_known(scene: Scene, points: tuple, heading: float | None) -> bool:
+    """Whether this process already holds the shortest path of a :func:`rounded` query."""
+    return (scene, points, heading) in _shortest_memory

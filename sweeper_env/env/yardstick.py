@@ -30,6 +30,9 @@ from pathlib import Path
 #: Requests waiting or running in the worker beyond which new ones are not sent (computed in-process if
 #: needed): a vector env of thousands of robots ends more episodes than one worker can optimise.
 MAX_PENDING = 8
+#: What a request asks for: the fastest path's payload (``optimum.fastest``), or the shortest path itself
+#: (``optimum.shortest``, the yardstick of the length ratio and of ``optimal_time="shortest"``).
+KINDS = ("fastest", "shortest")
 #: Scenes the worker keeps (sent once each, then named by a key; pickling a scene costs more than an episode's
 #: reset): the oldest is forgotten beyond this many, as a scene distribution draws a new one every episode.
 MAX_SCENES = 32
@@ -105,8 +108,9 @@ class Worker:
                 self.alive = False
                 self._lock.notify_all()
 
-    def submit(self, scene, points, heading) -> int | None:
-        """Send a request; its id, or None when the worker is gone or busy with enough already."""
+    def submit(self, scene, points, heading, kind: str = "fastest") -> int | None:
+        """Send a request for the ``kind`` of path (:data:`KINDS`); its id, or None when the worker is gone or busy
+        with enough already."""
         with self._lock:
             if not self.alive or len(self._pending) >= MAX_PENDING:
                 return None
@@ -121,7 +125,7 @@ class Worker:
                     self._outbox.put(("forget", self._scenes.popitem(last=False)[1], None))
             else:
                 self._scenes.move_to_end(scene)
-        self._outbox.put(("fastest", rid, (key, points, heading)))
+        self._outbox.put((kind, rid, (key, points, heading)))
         return rid
 
     def take(self, rid: int, queued: bool = False):
@@ -192,11 +196,11 @@ def worker() -> Worker | None:
 
 
 class Prefetch:
-    """One episode's request: :meth:`result` gives the optimum (the worker's, or None to compute it here)."""
+    """One episode's request: :meth:`result` gives the answer (the worker's, or None to compute it here)."""
 
-    def __init__(self, scene, points, heading):
+    def __init__(self, scene, points, heading, kind: str = "fastest"):
         self._worker = worker()
-        self._rid = self._worker.submit(scene, points, heading) if self._worker is not None else None
+        self._rid = self._worker.submit(scene, points, heading, kind) if self._worker is not None else None
 
     def result(self):
         """The worker's answer (a payload dict), or None if it has none: compute it in-process then."""
@@ -262,7 +266,7 @@ def serve(stdin=None, stdout=None) -> None:
             _send(stdout, ("started", rid, None))
             try:
                 key, points, heading = args
-                answer = ("done", rid, optimum.fastest(scenes[key], points, heading))
+                answer = ("done", rid, (optimum.fastest if kind == "fastest" else optimum.shortest)(scenes[key], points, heading))
             except Exception as exc:  # the planner's refusal travels back as the exception it is
                 answer = ("failed", rid, exc)
             _send(stdout, answer)
