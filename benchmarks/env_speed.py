@@ -248,6 +248,10 @@ episodes = json.load(open(sys.argv[2]))
 chunks = int(sys.argv[4])
 envs = {"random": SweeperEnv(**b.RANDOM)}
 envs.update({kind: SweeperEnv(**b.RANDOM, optimal_time=kind) for kind in ("fastest", "shortest")})
+# as in the main process: the departures grid filled first, as a training run's is after its first seconds (a
+# policy that wins crosses more of it than random actions do, and would pay for the filling in this run alone)
+grid = envs["random"].core.sampler.departures
+grid.ensure(np.arange(grid.shape[0] * grid.shape[1]))
 b.run_single(envs["random"], 500)  # warm
 # a training run's yardstick worker is up after its first seconds: start it and let it answer one query (of
 # another episode: the replayed ones' optima are all still to compute)

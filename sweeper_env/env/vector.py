@@ -62,6 +62,7 @@ class SweeperVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs  # one per sub-env, as a SweeperEnv's
         self._autoreset = np.zeros(self.num_envs, bool)
+        self._everyone = np.arange(self.num_envs)
         self._trails: list[list] | None = [[] for _ in range(self.num_envs)] if render_mode else None
         self._renderer = None
 
@@ -162,10 +163,10 @@ class SweeperVectorEnv(VectorEnv):
             for i in np.flatnonzero(live):
                 self._trails[i].append((float(core.x[i]), float(core.y[i])))
         restart = np.flatnonzero(resetting)
-        self._start(restart)
         if len(restart):  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
+            self._start(restart)
             _put(infos, core.infos(None, restart), restart)
-        infos = _with_masks(infos, np.arange(n), n)
+        infos = _with_masks(infos, self._everyone, n, full="final_info" not in infos)  # no nested dict: every entry is an array of n
         self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         return self.observation.observe(core), rewards, terminated, truncated, infos
 
@@ -237,15 +238,16 @@ def _put(infos: dict, values: dict, rows: np.ndarray) -> None:
         infos[key][rows] = value
 
 
-def _with_masks(values: dict, rows, n: int) -> dict:
+def _with_masks(values: dict, rows, n: int, full: bool = False) -> dict:
     """Batched infos of sub-envs ``rows`` as Gymnasium's vector info over ``n`` sub-envs: {key: array, "_key":
     mask}, nested dicts likewise; entries of other sub-envs are padded as Gymnasium's sync vector env pads
-    them (zeros, or None for objects). The masks are rows of one array (each its own entries)."""
+    them (zeros, or None for objects). The masks are rows of one array (each its own entries). ``full``: each
+    entry is an array with a row for every sub-env already (a step's info, ``rows`` all): taken as it is."""
     rows = np.asarray(rows, int)
     every = len(rows) == n
     order, arrays, masks, flat = _mask_plan(values)
     out = dict.fromkeys(order)
-    if flat and every and all(len(values[key]) == n for key in arrays):
+    if full or (flat and every and all(len(values[key]) == n for key in arrays)):
         out.update(values)  # every sub-env's entry (a step's info): the arrays as they are
     else:
         for key, value in values.items():
@@ -254,11 +256,14 @@ def _with_masks(values: dict, rows, n: int) -> dict:
             elif key[:1] == "_" or (every and len(value) == n):
                 out[key] = value
             else:
-                full = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
-                full[rows] = value
-                out[key] = full
-    table = np.zeros((len(masks), n), bool)
-    table[:, rows] = True
+                padded = np.full(n, None, dtype=object) if value.dtype == object else np.zeros((n, *value.shape[1:]), value.dtype)
+                padded[rows] = value
+                out[key] = padded
+    if every:
+        table = np.ones((len(masks), n), bool)
+    else:
+        table = np.zeros((len(masks), n), bool)
+        table[:, rows] = True
     out.update(zip(masks, table))
     return out
 
