@@ -13,7 +13,7 @@ import numpy as np
 
 from sweeper_env.planner.fastest import fastest_path, optimise_route, turns_from_path
 from sweeper_env.planner.field import GoalDistances
-from sweeper_env.planner.potential import Departures, GoalPotential, TourPotential, _last_legs, reaches_from
+from sweeper_env.planner.potential import Departures, GoalPotential, TourPotential, node_distances_to, reaches_from
 from sweeper_env.planner.graph import TangentGraph, point_terminal, pose_terminal
 from sweeper_env.planner.path import Path, concatenate
 from sweeper_env.planner.tour import smooth_tour
@@ -110,7 +110,7 @@ class Planner:
         if departures is not None and heading_rad is not None:
             if departures.graph is not self.graph:
                 raise ValueError("reachable: departures of another scene's planner")
-            if reaches_from(departures, _last_legs(departures, g[None])[0][0], first):
+            if reaches_from(departures, node_distances_to(departures, g), first):
                 return True
         return bool(np.isfinite(self.graph.shortest_many([first], [last])[0][0, 0]))
 

@@ -236,6 +236,12 @@ def departures(graph: TangentGraph, nodes: NodeDistances, points: np.ndarray):
     return node.astype(np.int32), line, key, sweep, arc_ok.reshape(ok.shape), legal_point, corner
 
 
+def node_distances_to(departures: Departures, goal: np.ndarray) -> np.ndarray:
+    """Every static node's shortest distance to ``goal`` (inf where none reaches it): a goal potential's
+    :attr:`GoalPotential.node_to_goal`, without its grid."""
+    return _last_legs(departures, np.asarray(goal, float).reshape(1, 2))[0][0]
+
+
 #: How far (radians) a tangent point must lie from a static node for :func:`reaches_from` to place it between two.
 _APART = 1e-9
 
