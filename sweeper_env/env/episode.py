@@ -62,6 +62,8 @@ class Episode:
             payload = prefetch.result() if prefetch is not None else None  # the worker's, if it has it
             if payload is None:
                 payload = optimum.fastest(self.scene, list(self.points), self.optimum_heading)
+            else:  # kept, so that the next episode of the same query asks the worker nothing
+                optimum.remember("fastest", self.scene, *optimum.rounded(self.points, self.optimum_heading), payload)
             self._lazy["optimum"] = payload
         return self._lazy["optimum"]
 
@@ -112,7 +114,11 @@ class Episode:
         if "shortest" not in self._lazy:
             prefetch = self._lazy.pop("prefetch_shortest", None)
             path = prefetch.result() if prefetch is not None else None  # the worker's, if it has it
-            self._lazy["shortest"] = path if path is not None else optimum.shortest(self.scene, list(self.points), self.heading)
+            if path is None:
+                path = optimum.shortest(self.scene, list(self.points), self.heading)
+            else:
+                optimum.remember("shortest", self.scene, *optimum.rounded(self.points, self.heading), path)
+            self._lazy["shortest"] = path
         return self._lazy["shortest"]
 
 

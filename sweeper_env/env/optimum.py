@@ -348,3 +348,12 @@ def shortest(scene: Scene, points, heading: float | None):
 def shortest_known(scene: Scene, points: tuple, heading: float | None) -> bool:
     """Whether this process already holds the shortest path of a :func:`rounded` query."""
     return (scene, points, heading) in _shortest_memory
+
+
+def remember(kind: str, scene: Scene, points: tuple, heading: float | None, answer) -> None:
+    """Keep another process's answer to a :func:`rounded` query (the yardstick worker's: the planner's own), so
+    that this process asks no more: ``kind`` "fastest" (a payload) or "shortest" (a path)."""
+    memory = _memory if kind == "fastest" else _shortest_memory
+    memory[(scene, points, heading)] = answer
+    while len(memory) > (_MEMORY_SIZE if kind == "fastest" else 4 * _MEMORY_SIZE):
+        memory.popitem(last=False)

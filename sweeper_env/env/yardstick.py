@@ -1,5 +1,6 @@
-"""The episodes' yardsticks computed beside the env: a worker process optimises each episode's fastest path
-from its reset on, so an episode that ends in success finds its optimum ready, or nearly.
+"""The episodes' yardsticks computed beside the env: from each episode's reset on, a worker process plans its
+shortest path (the length ratio's yardstick, a few milliseconds) and then optimises its fastest path, so an
+episode that ends in success finds both ready, or nearly.
 
 A fastest path takes about 10 ms to optimise; a policy that succeeds reaches the goal in a few hundred
 steps of tens of microseconds each, so computing the yardstick at the end cost it 30-50 % of its env time.
@@ -28,8 +29,9 @@ from collections import OrderedDict
 from pathlib import Path
 
 #: Requests waiting or running in the worker beyond which new ones are not sent (computed in-process if
-#: needed): a vector env of thousands of robots ends more episodes than one worker can optimise.
-MAX_PENDING = 8
+#: needed): a vector env of thousands of robots ends more episodes than one worker can optimise. Eight
+#: episodes' worth: each asks for its shortest path (milliseconds) and its fastest.
+MAX_PENDING = 16
 #: What a request asks for: the fastest path's payload (``optimum.fastest``), or the shortest path itself
 #: (``optimum.shortest``, the yardstick of the length ratio and of ``optimal_time="shortest"``).
 KINDS = ("fastest", "shortest")
