@@ -129,7 +129,7 @@ class World:
         arc = (curvature != 0.0) & (length > 0)
         if line.any():
             u = np.stack([np.cos(heading[line]), np.sin(heading[line])], axis=1)
-            out[line] = geometry.min_clearance_segments(self.geometry, start[line], start[line] + length[line, None] * u, c)
+            out[line] = self.segment_clearances(start[line], start[line] + length[line, None] * u)
         if arc.any():
             k, h, p = curvature[arc], heading[arc], start[arc]
             r = 1.0 / np.abs(k)

@@ -136,7 +136,7 @@ def test_episodes_report_the_same_yardstick_with_and_without_the_worker(worker_o
     shortest = planner_for(env.scene).shortest(np.array(pts[0]), np.array(pts[1]), h)
     assert info["optimal_length"] == shortest.length
     # kept in this process, the worker's answers too: the same query asks the worker nothing again
-    assert optimum.known(env.scene, pts, h, is_rounded=True) and optimum.shortest_known(env.scene, pts, h)
+    assert optimum.fastest_known(env.scene, pts, h) and optimum.shortest_known(env.scene, pts, h)
     assert (yardstick._worker is not None) == (worker_on == "1")
 
 

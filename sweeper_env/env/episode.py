@@ -71,17 +71,16 @@ class Episode:
         """Ask the yardstick worker (:mod:`sweeper_env.env.yardstick`) for this episode's shortest path and, with
         ``fastest``, its optimum now, unless this process has them already: by the episode's end they are
         ready, or nearly (the shortest first: it takes a few milliseconds)."""
-        pts, h = optimum.rounded(self.points, self.heading)  # the shortest path leaves with the episode's heading
-        asks = [("prefetch_shortest", "shortest", "shortest", pts, h, optimum.shortest_known(self.scene, pts, h))]
-        if fastest:
-            if self.optimum_heading != self.heading:  # None: the optimum's heading is its own
-                pts, h = optimum.rounded(self.points, self.optimum_heading)
-            asks.append(("prefetch", "optimum", "fastest", pts, h, optimum.known(self.scene, pts, h, is_rounded=True)))
-        for slot, answer, kind, pts, h, known in asks:
-            if not known and answer not in self._lazy and slot not in self._lazy:
-                from sweeper_env.env.yardstick import Prefetch
+        from sweeper_env.env.yardstick import Prefetch
 
+        def ask(slot: str, answer: str, kind: str, heading: float | None, known) -> None:
+            pts, h = optimum.rounded(self.points, heading)
+            if answer not in self._lazy and slot not in self._lazy and not known(self.scene, pts, h):
                 self._lazy[slot] = Prefetch(self.scene, pts, h, kind)
+
+        ask("prefetch_shortest", "shortest", "shortest", self.heading, optimum.shortest_known)  # leaves with the heading
+        if fastest:
+            ask("prefetch", "optimum", "fastest", self.optimum_heading, optimum.fastest_known)
 
     def withdraw(self) -> None:
         """The episode failed: its yardsticks are not needed (the worker drops the requests)."""

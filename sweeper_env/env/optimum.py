@@ -238,10 +238,9 @@ def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
 _fastest_cached.cache_clear = _memory.clear  # as functools' caches have it (tests start from an empty one)
 
 
-def known(scene: Scene, points, heading: float | None, is_rounded: bool = False) -> bool:
-    """Whether this process already holds the fastest path of the query (no optimisation to wait for);
-    ``is_rounded``: ``points`` and ``heading`` are :func:`rounded`'s already."""
-    return (scene, *((points, heading) if is_rounded else rounded(points, heading))) in _memory
+def fastest_known(scene: Scene, points: tuple, heading: float | None) -> bool:
+    """Whether this process already holds the fastest path of a :func:`rounded` query (nothing to wait for)."""
+    return (scene, points, heading) in _memory
 
 
 def _fastest_computed(scene: Scene, points: tuple, heading: float | None) -> dict:

@@ -148,8 +148,7 @@ class PotentialRows:
                 potentials[k] = sampler.new_potential(drawn[k][0], legs[first[m]:first[m + 1]])
             starts = np.array([drawn[k][0][0] for k in own], float)
             i, j = cells(self.dep, starts[:, 0], starts[:, 1])
-            fill_cells(self.values, np.array([self._row_of[id(potentials[k].legs[0])] for k in own]), i, j,
-                       self._leg.__getitem__, self.picks, in_rows=True)
+            fill_cells(self.values, np.asarray(rows)[first[:-1]], i, j, self._leg.__getitem__, self.picks, in_rows=True)
         return potentials
 
     # -- gathers -----------------------------------------------------------------------------------------
