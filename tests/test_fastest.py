@@ -113,3 +113,61 @@ def test_cli_answers_a_straight_query():
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "query       fastest        50.00    10.0000" in out.stdout
+
+
+def _evaluations(planner, monkeypatch):
+    """(model, x) of every evaluation the optimiser asks for on 12 random queries (half with a heading) and
+    the CUMCM tour: SLSQP's iterates, its scaling's probes, first points, of every circle kind."""
+    from sweeper_env.planner import route
+
+    seen = []
+    evaluate = route.RouteModel.evaluate
+
+    def recording(self, x):
+        seen.append((self, np.array(x, dtype=float)))
+        return evaluate(self, x)
+
+    monkeypatch.setattr(route.RouteModel, "evaluate", recording)
+    for start, goal, heading in random_queries(planner.scene, 12, seed=23):
+        try:
+            planner.fastest(start, goal, heading)
+        except PlanningError:
+            pass
+    planner.fastest_tour([np.zeros(2), np.array([300.0, 300.0]), np.array([100.0, 700.0]), np.array([700.0, 640.0]),
+                          np.zeros(2)])
+    monkeypatch.undo()
+    return seen
+
+
+def test_a_routes_compiled_time_equals_the_array_passes_and_its_gradient_the_times_slope(planner, monkeypatch):
+    from sweeper_env import kernels
+    from sweeper_env.planner import route
+
+    seen = _evaluations(planner, monkeypatch)
+    kinds = set()
+    for model, _ in seen:
+        kinds |= set(model.kind.tolist())
+    assert len(seen) > 1000 and kinds >= {route._POINT, route._START, route._CORNER, route._WAYPOINT, route._CHAIN}
+    if kernels.AVAILABLE:
+        for model, x in seen:
+            fast, ref = model._evaluate_compiled(x), model.evaluate_numpy(x)
+            assert fast.keys() == ref.keys()
+            for key, want in ref.items():
+                np.testing.assert_allclose(fast[key], want, rtol=1e-12, atol=1e-9, err_msg=key)
+    # the gradient and the constraints' Jacobian against central differences of the reference's values
+    rng = np.random.default_rng(0)
+    checked = 0
+    for model, x in (seen[i] for i in rng.choice(len(seen), 150, replace=False)):
+        e = model.evaluate(x)
+        if model.n_params == 0 or e["L2"].min() < 1e-3:  # a tangent of length ~0: the time has a kink there
+            continue
+        h = 1e-6 * np.maximum(1.0, np.abs(x))
+        for i in range(model.n_params):
+            up, down = x.copy(), x.copy()
+            up[i] += h[i]
+            down[i] -= h[i]
+            hi, lo = model.evaluate_numpy(up), model.evaluate_numpy(down)
+            np.testing.assert_allclose(e["grad"][i], (hi["time"] - lo["time"]) / (2 * h[i]), rtol=1e-5, atol=1e-6)
+            np.testing.assert_allclose(e["cons_jac"][:, i], (hi["cons"] - lo["cons"]) / (2 * h[i]), rtol=1e-5, atol=1e-4)
+        checked += 1
+    assert checked >= 100

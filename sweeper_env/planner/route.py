@@ -18,7 +18,8 @@ import numpy as np
 
 from sweeper_env import geometry
 from sweeper_env.planner.path import Arc, Line, Path
-from sweeper_env.robot import seconds_per_unit
+from sweeper_env.kernels import route as route_kernel
+from sweeper_env.robot import ROLLOVER_GAIN, ROLLOVER_OFFSET, seconds_per_unit
 from sweeper_env.scene import Scene
 
 TWO_PI = 2.0 * math.pi
@@ -198,6 +199,9 @@ class RouteModel:
         self.arc_out = np.array(arc_out, int)
         self.arc_ref = np.array(arc_ref, float)
         self.arc_d = self.d[self.arc_circle]
+        # the compiled evaluation's forms: every free circle's angle slot (-1: fixed), the chains parents first
+        self._angle_slot = np.where(start, -1, self.slot[free]).astype(np.int64)
+        self._chains = np.concatenate([np.zeros(0, np.int64)] + self.chain_levels).astype(np.int64)
         self._memo_key = None
 
     # -- initial point ---------------------------------------------------------------------------------
@@ -222,10 +226,36 @@ class RouteModel:
     # -- evaluation ------------------------------------------------------------------------------------
 
     def evaluate(self, x: np.ndarray) -> dict:
-        """Circles, lines, marks and sweeps at ``x`` with their Jacobians; time and gradient (memoised)."""
+        """Circles, lines, marks and sweeps at ``x`` with their Jacobians; time and gradient (memoised).
+
+        The compiled loop (:mod:`sweeper_env.kernels.route`) where numba is installed, else
+        :meth:`evaluate_numpy`, its reference."""
         key = x.tobytes()
         if self._memo_key == key:
             return self._memo
+        out = self.evaluate_numpy(x) if route_kernel.evaluate is None else self._evaluate_compiled(x)
+        self._memo_key, self._memo = key, out
+        return out
+
+    def _evaluate_compiled(self, x: np.ndarray) -> dict:
+        n, m, nl, na = len(self.kind), self.n_params, len(self.line_from), len(self.arc_circle)
+        x = np.ascontiguousarray(x, dtype=float)
+        cx, cy, r, phi, l2 = np.empty(n), np.empty(n), np.empty(n), np.empty(nl), np.empty(nl)
+        jx, jy, jr, jm = np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((self.n_marks, m))
+        marks, theta, jtheta, grad = np.empty(self.n_marks), np.empty(na), np.empty((na, m)), np.empty(m)
+        cons, cons_jac = np.empty(na + nl), np.empty((na + nl, m))
+        time = route_kernel.evaluate(
+            x, self.anchor, self.r0, self.free, self.radius_slot, self._angle_slot, self.fixed_angle,
+            self.reach_offset, self._chains, self.parent, self.slot, self.d, self.line_from, self.line_to,
+            self.switch_owner, self.pointed, self.h0, self.arc_circle, self.arc_in, self.arc_out, self.arc_ref,
+            self.arc_d, self.v0, ROLLOVER_OFFSET, ROLLOVER_GAIN, cx, cy, r, jx, jy, jr, phi, l2, marks, jm, theta,
+            jtheta, grad, cons, cons_jac)
+        return {"cx": cx, "cy": cy, "r": r, "Jx": jx, "Jy": jy, "Jr": jr, "phi": phi, "L2": l2, "marks": marks,
+                "Jm": jm, "theta": theta, "Jtheta": jtheta, "time": float(time), "grad": grad, "cons": cons,
+                "cons_jac": cons_jac}
+
+    def evaluate_numpy(self, x: np.ndarray) -> dict:
+        """:meth:`evaluate` in array passes (the reference of the compiled loop; not memoised)."""
         n, m = len(self.kind), self.n_params
         cx, cy = self.anchor[:, 0].copy(), self.anchor[:, 1].copy()
         r = self.r0.copy()
@@ -299,7 +329,6 @@ class RouteModel:
         out = {"cx": cx, "cy": cy, "r": r, "Jx": Jx, "Jy": Jy, "Jr": Jr, "phi": phi, "L2": L2, "marks": marks,
                "Jm": Jm, "theta": theta, "Jtheta": Jtheta, "time": time, "grad": grad,
                "cons": np.concatenate([theta, L2]), "cons_jac": np.vstack([Jtheta, 2 * dot - 2 * kk[:, None] * dK])}
-        self._memo_key, self._memo = key, out
         return out
 
     def feasible(self, x: np.ndarray) -> bool:
