@@ -153,7 +153,7 @@ def test_a_routes_compiled_time_equals_the_array_passes_and_its_gradient_the_tim
             fast, ref = model._evaluate_compiled(x), model.evaluate_numpy(x)
             assert fast.keys() == ref.keys()
             for key, want in ref.items():
-                np.testing.assert_allclose(fast[key], want, rtol=1e-12, atol=1e-9, err_msg=key)
+                np.testing.assert_array_equal(fast[key], want, err_msg=key)  # bit for bit
     # the gradient and the constraints' Jacobian against central differences of the reference's values
     rng = np.random.default_rng(0)
     checked = 0

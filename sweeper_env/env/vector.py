@@ -61,7 +61,8 @@ class SweeperVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs  # one per sub-env, as a SweeperEnv's
-        self._autoreset = np.zeros(self.num_envs, bool)
+        self._autoreset = np.zeros(self.num_envs, bool)  # the sub-envs that restart at the next step (next-step mode)
+        self._restarts = False  # whether any does
         self._everyone = np.arange(self.num_envs)
         self._trails: list[list] | None = [[] for _ in range(self.num_envs)] if render_mode else None
         self._renderer = None
@@ -86,6 +87,7 @@ class SweeperVectorEnv(VectorEnv):
         rows = np.arange(n) if mask is None else np.flatnonzero(np.asarray(mask, bool))
         self._start(rows, [seeds[i] for i in rows], options)
         self._autoreset[rows] = False
+        self._restarts = bool(self._autoreset.any())
         return self.observation.observe(self.core), _with_masks(self.core.infos(None, rows), rows, n)
 
     def _rng(self, i: int, seed: int | None) -> np.random.Generator:
@@ -135,22 +137,24 @@ class SweeperVectorEnv(VectorEnv):
         a = a.astype(np.float64)
         if not np.isfinite(a).all():
             raise ValueError(f"actions must be finite; sub-envs {np.flatnonzero(~np.isfinite(a).all(axis=1)).tolist()} are not")
-        resetting = self._autoreset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
-        live = ~resetting
-        s = core.step(a, live if resetting.any() else None)  # None: every robot (the core's quicker path)
+        next_step = self.autoreset_mode == AutoresetMode.NEXT_STEP
+        resetting = self._autoreset if next_step and self._restarts else None  # None: no sub-env restarts
+        live = None if resetting is None else ~resetting
+        s = core.step(a, live)  # None: every robot (the core's quicker path)
         rewards = s.reward
         if self.observation.layout == "goal":  # the sparse reward of SweeperEnv.compute_reward, batched
             achieved, _ = core.goal_pair()
             centre, half = core.rows.goal_scale
-            rewards = np.where(live, core.goal_reward(achieved, (s.aimed - centre) / half, s.cost, core.penalty), 0.0)
+            rewards = core.goal_reward(achieved, (s.aimed - centre) / half, s.cost, core.penalty)
+            rewards = rewards if live is None else np.where(live, rewards, 0.0)
         terminated, truncated = s.terminated, s.truncated
         done = terminated | truncated
+        ended = np.flatnonzero(done) if done.any() else None
         infos = core.infos(s)  # every key for every sub-env: the schema of SweeperEnv's info
-        for i in np.flatnonzero(done):  # an episode's end: its summary
+        for i in () if ended is None else ended:  # an episode's end: its summary
             for key, value in core.summary(int(i), Cause(int(s.cause[i]))).items():
                 infos[key][i] = value
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
-            ended = np.flatnonzero(done)
+        if not next_step and ended is not None:
             final_obs = self.observation.observe(core)
             infos["final_obs"] = np.full(n, None, dtype=object)
             for i in ended:
@@ -160,14 +164,15 @@ class SweeperVectorEnv(VectorEnv):
             self._start(ended)  # as Gymnasium's vector envs do: the step's info is then the new episode's reset info
             _put(infos, core.infos(None, ended), ended)
         if self._trails is not None:
-            for i in np.flatnonzero(live):
+            for i in range(n) if live is None else np.flatnonzero(live):
                 self._trails[i].append((float(core.x[i]), float(core.y[i])))
-        restart = np.flatnonzero(resetting)
-        if len(restart):  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
+        if resetting is not None:  # as Gymnasium's vector envs do: a restarting sub-env's info is its reset info
+            restart = np.flatnonzero(resetting)
             self._start(restart)
             _put(infos, core.infos(None, restart), restart)
         infos = _with_masks(infos, self._everyone, n, full="final_info" not in infos)  # no nested dict: every entry is an array of n
-        self._autoreset = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
+        if next_step:
+            self._autoreset, self._restarts = done, ended is not None
         return self.observation.observe(core), rewards, terminated, truncated, infos
 
 

@@ -242,14 +242,15 @@ class RouteModel:
         x = np.ascontiguousarray(x, dtype=float)
         cx, cy, r, phi, l2 = np.empty(n), np.empty(n), np.empty(n), np.empty(nl), np.empty(nl)
         jx, jy, jr, jm = np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((self.n_marks, m))
-        marks, theta, jtheta, grad = np.empty(self.n_marks), np.empty(na), np.empty((na, m)), np.empty(m)
-        cons, cons_jac = np.empty(na + nl), np.empty((na + nl, m))
+        marks, theta, jtheta, dl = np.empty(self.n_marks), np.empty(na), np.empty((na, m)), np.empty(m)
+        along, across, cons, cons_jac = np.empty(na), np.empty(na), np.empty(na + nl), np.empty((na + nl, m))
         time = route_kernel.evaluate(
             x, self.anchor, self.r0, self.free, self.radius_slot, self._angle_slot, self.fixed_angle,
             self.reach_offset, self._chains, self.parent, self.slot, self.d, self.line_from, self.line_to,
             self.switch_owner, self.pointed, self.h0, self.arc_circle, self.arc_in, self.arc_out, self.arc_ref,
             self.arc_d, self.v0, ROLLOVER_OFFSET, ROLLOVER_GAIN, cx, cy, r, jx, jy, jr, phi, l2, marks, jm, theta,
-            jtheta, grad, cons, cons_jac)
+            jtheta, dl, along, across, cons, cons_jac)
+        grad = dl / self.v0 + along @ jtheta + across @ jr[self.arc_circle]  # as evaluate_numpy forms it
         return {"cx": cx, "cy": cy, "r": r, "Jx": jx, "Jy": jy, "Jr": jr, "phi": phi, "L2": l2, "marks": marks,
                 "Jm": jm, "theta": theta, "Jtheta": jtheta, "time": float(time), "grad": grad, "cons": cons,
                 "cons_jac": cons_jac}
