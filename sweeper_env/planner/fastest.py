@@ -55,29 +55,38 @@ class _Keep:
         self.chain, self.tag, self.target = chain, tag, target
         self.scene = chain.scene
         self.n_obstacles = len(self.scene.obstacles)
+        self._memo: tuple | None = None  # (x's bytes, the piece there, its closest pair or wall slack)
 
-    def _piece(self, x):
-        for piece, tag in self.chain.pieces(x):
-            if tag == self.tag:
-                return piece
-        raise KeyError(self.tag)
+    def _at(self, x):
+        """The piece at ``x`` and what the rule measures of it (computed once per x: SLSQP asks the value and
+        the gradient at the same point)."""
+        key = x.tobytes()
+        if self._memo is None or self._memo[0] != key:
+            piece = next((p for p, tag in self.chain.pieces(x) if tag == self.tag), None)
+            if piece is None:
+                raise KeyError(self.tag)
+            if self.target >= self.n_obstacles:
+                measured = _wall_slack(piece, self.scene.bounds, self.target - self.n_obstacles)
+            else:
+                measured = _closest_pair(piece, self.scene.obstacles[self.target])
+            self._memo = (key, piece, measured)
+        return self._memo[1], self._memo[2]
 
     def value(self, x: np.ndarray) -> np.ndarray:
-        piece = self._piece(x)
+        _, measured = self._at(x)
         if self.target >= self.n_obstacles:
-            return np.array([_wall_slack(piece, self.scene.bounds, self.target - self.n_obstacles)[0]])
-        d, _, _ = _closest_pair(piece, self.scene.obstacles[self.target])
-        return np.array([d - self.scene.clearance - MARGIN])
+            return np.array([measured[0]])
+        return np.array([measured[0] - self.scene.clearance - MARGIN])
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        piece = self._piece(x)
+        _, measured = self._at(x)
         if self.target >= self.n_obstacles:
             side = self.target - self.n_obstacles
-            _, t = _wall_slack(piece, self.scene.bounds, side)
+            _, t = measured
             _, J = self.chain.point_jacobian(x, self.tag, t)
             axis, sign = side % 2, (1.0 if side < 2 else -1.0)  # walls: xmin, ymin (>=), xmax, ymax (<=)
             return (sign * J[axis])[None]
-        _, t, near = _closest_pair(piece, self.scene.obstacles[self.target])
+        _, t, near = measured
         p, J = self.chain.point_jacobian(x, self.tag, t)
         n = p - near
         length = math.hypot(*n)
@@ -94,9 +103,12 @@ def _closest_pair(piece, obstacle) -> tuple[float, float, np.ndarray]:
     segment; a disc's is on the line from its centre to the piece's point nearest it.
     """
     cand = []  # (distance, fraction along the piece, obstacle point)
+    points = {}
 
     def at(t):
-        return piece.point_at(np.array([t * piece.length]))[0]
+        if t not in points:
+            points[t] = piece.point_at(np.array([t * piece.length]))[0]
+        return points[t]
 
     starts, ends = obstacle.edges()
     if len(starts):

@@ -203,6 +203,7 @@ class RouteModel:
         self._angle_slot = np.where(start, -1, self.slot[free]).astype(np.int64)
         self._chains = np.concatenate([np.zeros(0, np.int64)] + self.chain_levels).astype(np.int64)
         self._memo_key = None
+        self._pieces_of = None
 
     # -- initial point ---------------------------------------------------------------------------------
 
@@ -341,6 +342,8 @@ class RouteModel:
     def pieces(self, x: np.ndarray) -> list:
         """[(piece, (kind, index))] in travel order, zero-length ones included; kind "arc" or "line"."""
         e = self.evaluate(x)
+        if self._pieces_of is e:  # built already for this evaluation (the rules kept as constraints each ask)
+            return list(self._pieces)
         cx, cy, r, marks = e["cx"], e["cy"], e["r"], e["marks"]
         out = []
         lines = dict(zip(self.line_from.tolist(), range(len(self.line_from))))
@@ -359,7 +362,8 @@ class RouteModel:
                 p = c - self.d[k] * r[k] * normal
                 q = np.array([cx[b], cy[b]]) - self.d[b] * r[b] * normal
                 out.append((Line(p, q), ("line", j)))
-        return out
+        self._pieces_of, self._pieces = e, out
+        return list(out)
 
     def path(self, x: np.ndarray) -> Path:
         # pieces shorter than 1e-9 go: a turn that sweeps nothing (a start heading that is already the route's)
