@@ -180,3 +180,26 @@ def test_path_json_round_trip(planner, scene):
     back = Path.from_dicts(path.to_dicts())
     assert abs(back.length - path.length) < 1e-9 and abs(back.duration(5) - path.duration(5)) < 1e-9
     assert np.allclose(back.sample(1.0), path.sample(1.0), atol=1e-9)
+
+
+def test_an_episodes_shortest_and_fastest_path_share_one_augmented_graph(planner):
+    import pickle
+
+    from sweeper_env.planner.graph import point_terminal, pose_terminal
+
+    graph, rmin = planner.graph, planner.scene.min_turn_radius
+    start, goal, heading = np.array([20.0, 30.0]), np.array([700.0, 640.0]), 0.4
+    q = graph.query([pose_terminal(start, heading, rmin)], [point_terminal(goal)])
+    # equal terminals, built anew: the same augmented graph; another goal: another one
+    assert graph.query([pose_terminal(start.copy(), heading, rmin)], [point_terminal(goal.copy())]) is q
+    assert graph.query([pose_terminal(start, heading, rmin)], [point_terminal(goal + [1e-6, 0.0])]) is not q
+    for k in range(graph.QUERIES_KEPT):  # the oldest are forgotten
+        graph.query([point_terminal(start + k)], [point_terminal(goal)])
+    assert graph.query([pose_terminal(start, heading, rmin)], [point_terminal(goal)]) is not q
+    # what is kept never changes an answer: a copy of the planner (which keeps nothing) gives the same paths
+    shortest, fastest = planner.shortest(start, goal, heading), planner.fastest(start, goal, heading)
+    copy = pickle.loads(pickle.dumps(planner))
+    assert copy.graph.query([point_terminal(start)], [point_terminal(goal)]) is not graph.query(
+        [point_terminal(start)], [point_terminal(goal)])
+    assert copy.shortest(start, goal, heading).to_dicts() == shortest.to_dicts()
+    assert copy.fastest(start, goal, heading).to_dicts() == fastest.to_dicts()

@@ -401,12 +401,12 @@ def fastest_path(graph, start, goal, heading: float | None = None, arcs_per_turn
     after :data:`MAX_ROUTES` routes.
     The best routes are then refined with chains of ``arcs_per_turn`` arcs.
     """
-    from sweeper_env.planner.graph import GraphQuery, point_terminal, pose_terminal
+    from sweeper_env.planner.graph import point_terminal, pose_terminal
 
     scene = graph.scene
     v0 = scene.max_speed
     first = point_terminal(start) if heading is None else pose_terminal(start, heading, scene.min_turn_radius)
-    q = GraphQuery(graph, [first], [point_terminal(goal)])
+    q = graph.query([first], [point_terminal(goal)])  # the episode's shortest path built it already
     best, best_time = None, math.inf
     tried: list[RouteOptimiser] = []
     for k, (length, nodes) in enumerate(q.routes(int(q.start_super[0]), int(q.goal_super[0]), lambda: best_time * v0)):

@@ -10,6 +10,7 @@ turning circle of a given direction (a start heading, or a tour's waypoint circl
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Iterator
 
@@ -66,8 +67,12 @@ class TangentGraph:
     every pair of circles, at a cost that grows gently with the number of obstacles.
     """
 
+    #: Augmented graphs kept (:meth:`query`): an episode's yardstick asks its shortest path, then its fastest.
+    QUERIES_KEPT = 2
+
     def __init__(self, scene: Scene):
         self.scene = scene
+        self._queries: OrderedDict = OrderedDict()
         centers, radii, owner, cone_start, cone_width = [], [], [], [], []
         for index, obstacle in enumerate(scene.obstacles):
             c, r, start, width = obstacle.clearance_circles(scene.clearance)
@@ -168,6 +173,25 @@ class TangentGraph:
 
     # -- queries ----------------------------------------------------------------------------------------
 
+    def query(self, starts, goals) -> "GraphQuery":
+        """The graph augmented with these start and goal terminals (lists of lists of
+        :class:`TerminalCircle`). The last :data:`QUERIES_KEPT` are kept: the shortest path of an episode and
+        then its fastest path (which enumerates the routes of the same augmented graph) build it once."""
+        key = (_terminals_key(starts), _terminals_key(goals))
+        q = self._queries.get(key)
+        if q is None:
+            q = self._queries[key] = GraphQuery(self, starts, goals)
+            while len(self._queries) > self.QUERIES_KEPT:
+                self._queries.popitem(last=False)
+        else:
+            self._queries.move_to_end(key)
+        return q
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_queries"] = OrderedDict()  # a copy of the planner builds its own
+        return state
+
     def shortest(self, start, goal) -> tuple[float, Path | None]:
         """Shortest path between two terminals (lists of :class:`TerminalCircle`); (inf, None) if none."""
         lengths, paths = self.shortest_many([start], [goal], want_paths=True)
@@ -178,7 +202,7 @@ class TangentGraph:
 
         One Dijkstra per start terminal over one augmented graph; with ``want_paths`` also the paths.
         """
-        q = GraphQuery(self, starts, goals)
+        q = self.query(starts, goals)
         dist, pred = dijkstra(q.matrix, directed=True, indices=q.start_super, return_predecessors=True)
         lengths = dist[:, q.goal_super]
         paths = None
@@ -188,6 +212,11 @@ class TangentGraph:
                 for s in range(len(starts))
             ]
         return lengths, paths
+
+
+def _terminals_key(groups) -> tuple:
+    """A value equal for equal terminal lists (their circles' numbers, exactly)."""
+    return tuple(tuple((tc.center.tobytes(), tc.radius, tc.direction, tc.angle) for tc in group) for group in groups)
 
 
 class GraphQuery:
