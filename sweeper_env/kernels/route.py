@@ -142,8 +142,7 @@ def _evaluate(x, anchor, r0, free, radius_slot, angle_slot, fixed_angle, reach_o
         theta[i] = th
         cons[i] = th
         rho = r[arc_circle[i]]
-        exponent = roll_offset - roll_gain * rho * rho
-        e = math.exp(exponent) if exponent < 709.0 else math.inf
+        e = math.exp(roll_offset - roll_gain * rho * rho)  # inf beyond the float range, as numpy's
         spu = (1.0 + e) / v0
         dspu = -2.0 * roll_gain * rho * e / v0
         along[i] = rho * spu

@@ -189,8 +189,12 @@ class TangentGraph:
 
     def __getstate__(self):
         state = dict(self.__dict__)
-        state["_queries"] = OrderedDict()  # a copy of the planner builds its own
+        state.pop("_queries", None)  # a copy of the planner builds its own
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._queries = OrderedDict()
 
     def shortest(self, start, goal) -> tuple[float, Path | None]:
         """Shortest path between two terminals (lists of :class:`TerminalCircle`); (inf, None) if none."""
