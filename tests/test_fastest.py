@@ -171,3 +171,12 @@ def test_a_routes_compiled_time_equals_the_array_passes_and_its_gradient_the_tim
             np.testing.assert_allclose(e["cons_jac"][:, i], (hi["cons"] - lo["cons"]) / (2 * h[i]), rtol=1e-5, atol=1e-4)
         checked += 1
     assert checked >= 100
+
+
+def test_the_route_kernels_sum_is_numpys_to_the_last_bit():
+    from sweeper_env.kernels import route
+
+    rng = np.random.default_rng(4)
+    for n in [*range(300), 1000, 4097]:  # numpy's blocks of eight, its tail, and its halves beyond 128
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3, n)
+        assert route._pairwise_sum(a) == a.sum(), n

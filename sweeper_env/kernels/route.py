@@ -22,8 +22,12 @@ TWO_PI = 2.0 * math.pi
 
 
 def _pairwise_sum(a):
-    """``a.sum()`` as numpy adds a 1-D array of up to 128 numbers: eight running sums, then the rest."""
+    """``a.sum()`` as numpy adds a 1-D array: eight running sums, then the rest, in halves beyond 128."""
     n = a.shape[0]
+    if n > 128:  # numpy's halves: the first a multiple of eight
+        half = n // 2
+        half -= half % 8
+        return _pairwise_sum(a[:half]) + _pairwise_sum(a[half:])
     if n < 8:
         res = 0.0
         for i in range(n):
