@@ -223,13 +223,19 @@ _memory: "OrderedDict[tuple, dict]" = OrderedDict()
 _MEMORY_SIZE = 256
 
 
+def _keep(memory: OrderedDict, key: tuple, answer) -> None:
+    """Put ``answer`` in one of this process's memos, forgetting the oldest beyond its size."""
+    memory[key] = answer
+    while len(memory) > (_MEMORY_SIZE if memory is _memory else _SHORTEST_MEMORY_SIZE):
+        memory.popitem(last=False)
+
+
 def _fastest_cached(scene: Scene, points: tuple, heading: float | None) -> dict:
     mkey = (scene, points, heading)
     payload = _memory.get(mkey)
     if payload is None:
-        payload = _memory[mkey] = _fastest_computed(scene, points, heading)
-        while len(_memory) > _MEMORY_SIZE:
-            _memory.popitem(last=False)
+        payload = _fastest_computed(scene, points, heading)
+        _keep(_memory, mkey, payload)
     else:
         _memory.move_to_end(mkey)
     return payload
@@ -319,8 +325,9 @@ def widened(scene: Scene, margin: float) -> Scene:
     return dataclasses.replace(scene, clearance=scene.clearance + float(margin))
 
 
-#: The shortest paths of this process, most recent last (at most _MEMORY_SIZE x 4).
+#: The shortest paths of this process, most recent last (at most _SHORTEST_MEMORY_SIZE).
 _shortest_memory: "OrderedDict[tuple, object]" = OrderedDict()
+_SHORTEST_MEMORY_SIZE = 4 * _MEMORY_SIZE
 
 
 def _shortest_cached(scene: Scene, points: tuple, heading: float | None):
@@ -330,9 +337,7 @@ def _shortest_cached(scene: Scene, points: tuple, heading: float | None):
         planner = planner_for(scene)
         pts = [np.array(p) for p in points]
         path = planner.tour(pts, heading) if len(pts) > 2 else planner.shortest(pts[0], pts[1], heading)
-        _shortest_memory[mkey] = path
-        while len(_shortest_memory) > 4 * _MEMORY_SIZE:
-            _shortest_memory.popitem(last=False)
+        _keep(_shortest_memory, mkey, path)
     else:
         _shortest_memory.move_to_end(mkey)
     return path
@@ -352,7 +357,4 @@ def shortest_known(scene: Scene, points: tuple, heading: float | None) -> bool:
 def remember(kind: str, scene: Scene, points: tuple, heading: float | None, answer) -> None:
     """Keep another process's answer to a :func:`rounded` query (the yardstick worker's: the planner's own), so
     that this process asks no more: ``kind`` "fastest" (a payload) or "shortest" (a path)."""
-    memory = _memory if kind == "fastest" else _shortest_memory
-    memory[(scene, points, heading)] = answer
-    while len(memory) > (_MEMORY_SIZE if kind == "fastest" else 4 * _MEMORY_SIZE):
-        memory.popitem(last=False)
+    _keep(_memory if kind == "fastest" else _shortest_memory, (scene, points, heading), answer)

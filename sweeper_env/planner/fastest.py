@@ -55,11 +55,11 @@ class _Keep:
         self.chain, self.tag, self.target = chain, tag, target
         self.scene = chain.scene
         self.n_obstacles = len(self.scene.obstacles)
-        self._memo: tuple | None = None  # (x's bytes, the piece there, its closest pair or wall slack)
+        self._memo: tuple | None = None  # (x's bytes, what the rule measured there)
 
     def _at(self, x):
-        """The piece at ``x`` and what the rule measures of it (computed once per x: SLSQP asks the value and
-        the gradient at the same point)."""
+        """What the rule measures of its piece at ``x``: the closest pair, or the wall slack (once per x: SLSQP
+        asks the value and the gradient at the same point)."""
         key = x.tobytes()
         if self._memo is None or self._memo[0] != key:
             piece = next((p for p, tag in self.chain.pieces(x) if tag == self.tag), None)
@@ -69,17 +69,17 @@ class _Keep:
                 measured = _wall_slack(piece, self.scene.bounds, self.target - self.n_obstacles)
             else:
                 measured = _closest_pair(piece, self.scene.obstacles[self.target])
-            self._memo = (key, piece, measured)
-        return self._memo[1], self._memo[2]
+            self._memo = (key, measured)
+        return self._memo[1]
 
     def value(self, x: np.ndarray) -> np.ndarray:
-        _, measured = self._at(x)
+        measured = self._at(x)
         if self.target >= self.n_obstacles:
             return np.array([measured[0]])
         return np.array([measured[0] - self.scene.clearance - MARGIN])
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        _, measured = self._at(x)
+        measured = self._at(x)
         if self.target >= self.n_obstacles:
             side = self.target - self.n_obstacles
             _, t = measured
